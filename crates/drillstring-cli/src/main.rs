@@ -1,0 +1,3 @@
+//! The `drillstring` command-line program.
+
+fn main() {}
