@@ -5,5 +5,12 @@
 //! system → integrator → ensemble → statistics. Equation numbers refer to the dissertation
 //! "Stochastic modeling and simulation of the coupled axial-torsional vibration of a drill-string".
 
+// Index loops mirror the matrix formulas of the text; iterator chains would hide them.
+#![allow(clippy::needless_range_loop)]
+
 pub mod config;
+pub mod fe;
+pub mod linalg;
+pub mod modal;
+pub mod test_models;
 pub mod units;

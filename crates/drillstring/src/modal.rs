@@ -1,0 +1,395 @@
+//! Boundary conditions, modal analysis and modal reduction (Sections 3.4–3.5).
+//!
+//! The top rotation is prescribed (θ_top = Ω t, Eq 3.35), so DOF 2 (1-based) is removed and its
+//! column moves to the right-hand side; optionally the bit is axially locked ("model 2" of
+//! Section 3.6.1). Modes of the constrained problem (Eq 3.38) are solved per block — torsional
+//! and axial are uncoupled without K_g, and solving them apart keeps the nearly degenerate
+//! 0.778 Hz torsional / 0.779 Hz axial pair from mixing.
+
+use crate::fe::{FeModel, axial_dof, torsion_dof};
+use nalgebra::{DMatrix, DVector};
+use std::fmt;
+
+/// The linear equations of motion after the top boundary condition, Eq (3.36).
+#[derive(Debug, Clone)]
+pub struct Constrained {
+    /// Full-model DOF index of each remaining DOF.
+    pub free: Vec<usize>,
+    /// M̄.
+    pub mass: DMatrix<f64>,
+    /// D̄.
+    pub damping: DMatrix<f64>,
+    /// K̄_e.
+    pub stiffness: DMatrix<f64>,
+    /// d₂: the top-rotation column of D restricted to the free rows.
+    pub top_damping_column: DVector<f64>,
+    /// k_e2: the top-rotation column of K_e restricted to the free rows.
+    pub top_stiffness_column: DVector<f64>,
+    /// Row of the bit axial DOF among the free DOFs (None when locked).
+    pub bit_axial_row: Option<usize>,
+    /// Row of the bit rotation among the free DOFs.
+    pub bit_torsion_row: usize,
+    /// Whether the bit is axially locked.
+    pub bit_axially_locked: bool,
+}
+
+impl Constrained {
+    /// Removes the top rotation (and the bit axial DOF when `lock_bit_axial`).
+    pub fn new(fe: &FeModel, lock_bit_axial: bool) -> Constrained {
+        let top = torsion_dof(0);
+        let bit_u = axial_dof(fe.bit_node());
+        let free: Vec<usize> = (0..fe.dofs())
+            .filter(|&d| d != top && !(lock_bit_axial && d == bit_u))
+            .collect();
+        let pick = |m: &DMatrix<f64>| m.select_rows(&free).select_columns(&free);
+        let column = |m: &DMatrix<f64>| {
+            DVector::from_iterator(free.len(), free.iter().map(|&r| m[(r, top)]))
+        };
+        let position = |dof: usize| free.iter().position(|&d| d == dof);
+        Constrained {
+            mass: pick(&fe.mass),
+            damping: pick(&fe.damping),
+            stiffness: pick(&fe.stiffness),
+            top_damping_column: column(&fe.damping),
+            top_stiffness_column: column(&fe.stiffness),
+            bit_axial_row: position(bit_u),
+            bit_torsion_row: position(torsion_dof(fe.bit_node())).unwrap_or(0),
+            bit_axially_locked: lock_bit_axial,
+            free,
+        }
+    }
+
+    /// Number of remaining DOFs.
+    pub fn len(&self) -> usize {
+        self.free.len()
+    }
+
+    /// Whether no DOF remains (never, for a meshed string).
+    pub fn is_empty(&self) -> bool {
+        self.free.is_empty()
+    }
+
+    fn rows_of(&self, torsional: bool) -> Vec<usize> {
+        (0..self.free.len())
+            .filter(|&i| (self.free[i] % 2 == 1) == torsional)
+            .collect()
+    }
+}
+
+/// Torsional or axial.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModeKind {
+    /// Rotation only.
+    Torsional,
+    /// Axial displacement only.
+    Axial,
+}
+
+impl fmt::Display for ModeKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            ModeKind::Torsional => "torsional",
+            ModeKind::Axial => "axial",
+        })
+    }
+}
+
+/// A flexible mode of the constrained problem, Eq (3.38).
+#[derive(Debug, Clone)]
+pub struct Mode {
+    /// Torsional or axial.
+    pub kind: ModeKind,
+    /// Circular natural frequency ω, rad/s.
+    pub omega: f64,
+    /// Damping ratio ξ = φᵀ D̄ φ / (2ω), Eq (3.41) (φ mass-normalized).
+    pub damping_ratio: f64,
+    /// Mass-normalized shape over the constrained DOFs.
+    pub shape: DVector<f64>,
+}
+
+impl Mode {
+    /// Natural frequency, Hz.
+    pub fn frequency_hz(&self) -> f64 {
+        self.omega / (2.0 * std::f64::consts::PI)
+    }
+}
+
+/// All modes of the constrained problem.
+#[derive(Debug, Clone)]
+pub struct ModalAnalysis {
+    /// The rigid torsional mode φ_rt (θ = 1 everywhere, u = 0) without the top row.
+    pub rigid_torsional: DVector<f64>,
+    /// The rigid axial mode φ_ra (u = 1 everywhere), absent when the bit is locked.
+    pub rigid_axial: Option<DVector<f64>>,
+    /// Flexible modes in ascending frequency: Table 3.2's numbering is index + 1.
+    pub flexible: Vec<Mode>,
+}
+
+impl ModalAnalysis {
+    /// Solves the eigenproblem of Eq (3.38) block by block.
+    pub fn new(c: &Constrained) -> ModalAnalysis {
+        let n = c.len();
+        let mut flexible = Vec::new();
+        let mut rigid_axial = None;
+        for (kind, rows) in [
+            (ModeKind::Torsional, c.rows_of(true)),
+            (ModeKind::Axial, c.rows_of(false)),
+        ] {
+            let m = c.mass.select_rows(&rows).select_columns(&rows);
+            let k = c.stiffness.select_rows(&rows).select_columns(&rows);
+            let (values, vectors) = generalized_symmetric_eigen(&k, &m);
+            // Rigid modes have ω² ≈ 0 up to round-off relative to the largest eigenvalue.
+            let scale = values.iter().fold(0.0_f64, |a, &v| a.max(v.abs()));
+            for (j, &w2) in values.iter().enumerate() {
+                let mut shape = DVector::zeros(n);
+                for (r, &row) in rows.iter().enumerate() {
+                    shape[row] = vectors[(r, j)];
+                }
+                if w2.abs() <= 1e-9 * scale {
+                    if kind == ModeKind::Axial {
+                        let mut phi = DVector::zeros(n);
+                        for &row in &rows {
+                            phi[row] = 1.0;
+                        }
+                        rigid_axial = Some(phi);
+                    }
+                    continue;
+                }
+                let omega = w2.sqrt();
+                let damping_ratio = (shape.transpose() * &c.damping * &shape)[0] / (2.0 * omega);
+                flexible.push(Mode {
+                    kind,
+                    omega,
+                    damping_ratio,
+                    shape,
+                });
+            }
+        }
+        flexible.sort_by(|a, b| a.omega.total_cmp(&b.omega));
+        let mut rigid_torsional = DVector::zeros(n);
+        for row in c.rows_of(true) {
+            rigid_torsional[row] = 1.0;
+        }
+        ModalAnalysis {
+            rigid_torsional,
+            rigid_axial,
+            flexible,
+        }
+    }
+
+    /// The first `count` flexible modes of a kind.
+    pub fn first_of(&self, kind: ModeKind, count: usize) -> Vec<&Mode> {
+        self.flexible
+            .iter()
+            .filter(|m| m.kind == kind)
+            .take(count)
+            .collect()
+    }
+}
+
+/// Eigenvalues (ascending) and M-orthonormal eigenvectors of K φ = ω² M φ, M positive definite:
+/// Cholesky M = L Lᵀ, then the symmetric eigenproblem of L⁻¹ K L⁻ᵀ.
+pub fn generalized_symmetric_eigen(k: &DMatrix<f64>, m: &DMatrix<f64>) -> (Vec<f64>, DMatrix<f64>) {
+    let n = k.nrows();
+    let Some(chol) = m.clone().cholesky() else {
+        return (Vec::new(), DMatrix::zeros(n, 0));
+    };
+    let l = chol.l();
+    let linv_k = l
+        .solve_lower_triangular(k)
+        .unwrap_or_else(|| DMatrix::zeros(n, n));
+    let c = l
+        .solve_lower_triangular(&linv_k.transpose())
+        .unwrap_or_else(|| DMatrix::zeros(n, n));
+    let c = (&c + c.transpose()) * 0.5;
+    let eig = c.symmetric_eigen();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+    let values = order.iter().map(|&i| eig.eigenvalues[i]).collect();
+    let y = DMatrix::from_fn(n, n, |r, j| eig.eigenvectors[(r, order[j])]);
+    let vectors = l
+        .transpose()
+        .solve_upper_triangular(&y)
+        .unwrap_or_else(|| DMatrix::zeros(n, n));
+    (values, vectors)
+}
+
+/// The reduced-order model of Eq (3.42): ū = Φ q.
+#[derive(Debug, Clone)]
+pub struct ReducedBasis {
+    /// Φ = [φ_rt, φ_ra, n_TM torsional, n_AM axial] (Eq 3.39), columns over the constrained DOFs.
+    pub phi: DMatrix<f64>,
+    /// What each column is.
+    pub columns: Vec<BasisColumn>,
+    /// m = Φᵀ M̄ Φ.
+    pub mass: DMatrix<f64>,
+    /// d = Φᵀ D̄ Φ.
+    pub damping: DMatrix<f64>,
+    /// k = Φᵀ K̄_e Φ.
+    pub stiffness: DMatrix<f64>,
+    /// d₂r = Φᵀ d₂.
+    pub top_damping: DVector<f64>,
+    /// k_e2r = Φᵀ k_e2.
+    pub top_stiffness: DVector<f64>,
+    /// Row of Φ at the bit axial DOF (zero when locked).
+    pub bit_axial: DVector<f64>,
+    /// Row of Φ at the bit rotation.
+    pub bit_torsion: DVector<f64>,
+}
+
+/// The meaning of a column of Φ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BasisColumn {
+    /// φ_rt.
+    RigidTorsional,
+    /// φ_ra.
+    RigidAxial,
+    /// A flexible mode, by Table 3.2 number (1-based).
+    Flexible(usize),
+}
+
+impl ReducedBasis {
+    /// Builds Φ from the modal analysis with the first `torsional` and `axial` flexible modes.
+    pub fn new(
+        c: &Constrained,
+        modes: &ModalAnalysis,
+        torsional: usize,
+        axial: usize,
+    ) -> ReducedBasis {
+        let mut cols: Vec<DVector<f64>> = vec![modes.rigid_torsional.clone()];
+        let mut columns = vec![BasisColumn::RigidTorsional];
+        if let Some(ra) = &modes.rigid_axial {
+            cols.push(ra.clone());
+            columns.push(BasisColumn::RigidAxial);
+        }
+        for (kind, count) in [(ModeKind::Torsional, torsional), (ModeKind::Axial, axial)] {
+            for (i, m) in modes
+                .flexible
+                .iter()
+                .enumerate()
+                .filter(|(_, m)| m.kind == kind)
+                .take(count)
+            {
+                cols.push(m.shape.clone());
+                columns.push(BasisColumn::Flexible(i + 1));
+            }
+        }
+        let phi = DMatrix::from_columns(&cols);
+        let project = |a: &DMatrix<f64>| phi.transpose() * a * &phi;
+        let row = |r: Option<usize>| match r {
+            Some(r) => phi.row(r).transpose(),
+            None => DVector::zeros(phi.ncols()),
+        };
+        ReducedBasis {
+            mass: project(&c.mass),
+            damping: project(&c.damping),
+            stiffness: project(&c.stiffness),
+            top_damping: phi.transpose() * &c.top_damping_column,
+            top_stiffness: phi.transpose() * &c.top_stiffness_column,
+            bit_axial: row(c.bit_axial_row),
+            bit_torsion: row(Some(c.bit_torsion_row)),
+            columns,
+            phi,
+        }
+    }
+
+    /// Number of generalized coordinates.
+    pub fn len(&self) -> usize {
+        self.phi.ncols()
+    }
+
+    /// Whether the basis is empty (never: φ_rt is always present).
+    pub fn is_empty(&self) -> bool {
+        self.phi.ncols() == 0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Case;
+
+    /// Table 3.2 of the dissertation.
+    const TABLE_3_2: [(ModeKind, f64); 11] = [
+        (ModeKind::Torsional, 0.20),
+        (ModeKind::Torsional, 0.78),
+        (ModeKind::Axial, 0.78),
+        (ModeKind::Torsional, 1.46),
+        (ModeKind::Axial, 1.81),
+        (ModeKind::Torsional, 2.17),
+        (ModeKind::Torsional, 2.89),
+        (ModeKind::Axial, 2.93),
+        (ModeKind::Torsional, 3.61),
+        (ModeKind::Axial, 4.06),
+        (ModeKind::Torsional, 4.34),
+    ];
+
+    fn default_modes() -> (Constrained, ModalAnalysis) {
+        let fe = FeModel::new(&Case::default());
+        let c = Constrained::new(&fe, false);
+        let m = ModalAnalysis::new(&c);
+        (c, m)
+    }
+
+    #[test]
+    fn reproduces_table_3_2() {
+        let (_, modes) = default_modes();
+        for (i, (kind, f)) in TABLE_3_2.iter().enumerate() {
+            let m = &modes.flexible[i];
+            assert_eq!(m.kind, *kind, "mode {} type", i + 1);
+            assert!(
+                (m.frequency_hz() - f).abs() < 0.01,
+                "mode {}: {} Hz vs {f} Hz",
+                i + 1,
+                m.frequency_hz()
+            );
+        }
+        assert!(modes.rigid_axial.is_some());
+    }
+
+    #[test]
+    fn damping_ratios_follow_rayleigh() {
+        let (_, modes) = default_modes();
+        for m in &modes.flexible[..11] {
+            let expected = (0.1 + 8e-5 * m.omega * m.omega) / (2.0 * m.omega);
+            assert!((m.damping_ratio / expected - 1.0).abs() < 1e-8);
+        }
+    }
+
+    #[test]
+    fn first_torsional_mode_is_close_to_the_pendulum_estimate() {
+        let case = Case::default();
+        let fe = FeModel::new(&case);
+        let (dp, bha) = (fe.elements[0], *fe.elements.last().unwrap());
+        let k = dp.shear_modulus * dp.polar_moment / case.sections[0].length;
+        let inertia = |e: &crate::fe::Element, l: f64| e.density * e.polar_moment * l;
+        let i =
+            inertia(&bha, case.sections[1].length) + inertia(&dp, case.sections[0].length) / 3.0;
+        let pendulum = (k / i).sqrt() / (2.0 * std::f64::consts::PI);
+        let (_, modes) = default_modes();
+        let f1 = modes.flexible[0].frequency_hz();
+        assert!(
+            (f1 / pendulum - 1.0).abs() < 0.05,
+            "{f1} Hz vs pendulum {pendulum} Hz"
+        );
+    }
+
+    #[test]
+    fn reduced_matrices_are_symmetric_and_bit_rows_select_the_bit() {
+        let (c, modes) = default_modes();
+        let basis = ReducedBasis::new(&c, &modes, 7, 4);
+        assert_eq!(basis.len(), 13);
+        for mat in [&basis.mass, &basis.stiffness, &basis.damping] {
+            assert!((mat - mat.transpose()).amax() < 1e-9 * mat.amax());
+        }
+        // Rigid modes read 1 at the bit; the flexible mass is the identity.
+        assert_eq!(basis.bit_torsion[0], 1.0);
+        assert_eq!(basis.bit_axial[1], 1.0);
+        for i in 2..13 {
+            assert!((basis.mass[(i, i)] - 1.0).abs() < 1e-9);
+        }
+        // φ_rt is not an eigenvector of the constrained problem: the block is coupled (SPEC §1).
+        assert!(basis.stiffness[(0, 2)].abs() > 1e-6);
+    }
+}
