@@ -8,6 +8,7 @@
 // Index loops mirror the matrix formulas of the text; iterator chains would hide them.
 #![allow(clippy::needless_range_loop)]
 
+pub mod bit_rock;
 pub mod config;
 pub mod fe;
 pub mod linalg;

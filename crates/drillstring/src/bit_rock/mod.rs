@@ -1,0 +1,294 @@
+//! Bit–rock interaction laws behind one small trait (STYLE example 2).
+//!
+//! A law maps the bit's motion (axial speed u̇, angular speed w = θ̇, angle θ) to the axial force
+//! fluctuation f_bit and the torque on bit t_bit, which enter the equations of motion as −f_bit on
+//! the bit axial DOF and −t_bit on the bit rotation (Eq 3.26). The total weight on bit is
+//! 𝒲ob = W̄ob + f_bit. A new law is one file in this folder plus one line in [`law_from_settings`].
+
+mod model_2;
+mod rig_1dof;
+mod tucker_wang;
+
+pub use model_2::Model2;
+pub use rig_1dof::Rig1Dof;
+pub use tucker_wang::TuckerWang;
+
+use crate::config::BitRockSettings;
+
+/// The bit's motion, SI units.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BitMotion {
+    /// Axial speed u̇_bit, m/s (positive downward, i.e. drilling).
+    pub axial_speed: f64,
+    /// Angular speed θ̇_bit, rad/s (positive in the drilling direction).
+    pub angular_speed: f64,
+    /// Angle θ_bit, rad.
+    pub angle: f64,
+}
+
+/// What the rock does to the bit.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BitLoad {
+    /// Axial force fluctuation f_bit around W̄ob, N (applied as −f_bit, i.e. upward when positive).
+    pub axial_force: f64,
+    /// Torque on bit t_bit, N m (applied as −t_bit, i.e. opposing positive rotation).
+    pub torque: f64,
+}
+
+/// Partial derivatives of a [`BitLoad`] with respect to the [`BitMotion`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BitLoadJacobian {
+    /// ∂f_bit/∂u̇, N s/m.
+    pub force_axial_speed: f64,
+    /// ∂f_bit/∂θ̇, N s/rad.
+    pub force_angular_speed: f64,
+    /// ∂f_bit/∂θ, N/rad.
+    pub force_angle: f64,
+    /// ∂t_bit/∂u̇, N s.
+    pub torque_axial_speed: f64,
+    /// ∂t_bit/∂θ̇, N m s/rad.
+    pub torque_angular_speed: f64,
+    /// ∂t_bit/∂θ, N m/rad.
+    pub torque_angle: f64,
+}
+
+/// A bit–rock interaction law at a fixed operating point (its W̄ob is part of the law).
+pub trait BitRockLaw: Send + Sync + std::fmt::Debug {
+    /// The law's name as used in case files.
+    fn name(&self) -> &'static str;
+
+    /// Force and torque for the bit motion. `cutting_factor` multiplies the law's rock-strength
+    /// (cutting) coefficient — 1 for the deterministic law, (h + H(t))² for the stochastic
+    /// cutting coefficient A4(t) = a4m (h + H)² of Eq (4.2).
+    fn load(&self, motion: &BitMotion, cutting_factor: f64) -> BitLoad;
+
+    /// Load and its Jacobian; the default uses central differences, laws override it with the
+    /// analytic derivatives.
+    fn load_and_jacobian(
+        &self,
+        motion: &BitMotion,
+        cutting_factor: f64,
+    ) -> (BitLoad, BitLoadJacobian) {
+        let at = |du: f64, dw: f64, dth: f64| {
+            self.load(
+                &BitMotion {
+                    axial_speed: motion.axial_speed + du,
+                    angular_speed: motion.angular_speed + dw,
+                    angle: motion.angle + dth,
+                },
+                cutting_factor,
+            )
+        };
+        let step = |x: f64, scale: f64| 1e-6 * x.abs().max(scale);
+        let (hu, hw, ht) = (
+            step(motion.axial_speed, 1e-3),
+            step(motion.angular_speed, 1.0),
+            step(motion.angle, 1.0),
+        );
+        let d = |a: BitLoad, b: BitLoad, h: f64| {
+            (
+                (a.axial_force - b.axial_force) / (2.0 * h),
+                (a.torque - b.torque) / (2.0 * h),
+            )
+        };
+        let (fu, tu) = d(at(hu, 0.0, 0.0), at(-hu, 0.0, 0.0), hu);
+        let (fw, tw) = d(at(0.0, hw, 0.0), at(0.0, -hw, 0.0), hw);
+        let (ft, tt) = d(at(0.0, 0.0, ht), at(0.0, 0.0, -ht), ht);
+        (
+            self.load(motion, cutting_factor),
+            BitLoadJacobian {
+                force_axial_speed: fu,
+                force_angular_speed: fw,
+                force_angle: ft,
+                torque_axial_speed: tu,
+                torque_angular_speed: tw,
+                torque_angle: tt,
+            },
+        )
+    }
+
+    /// Whether the law requires the bit to be axially locked (no axial bit dynamics).
+    fn axially_locked(&self) -> bool {
+        false
+    }
+
+    /// Weight on bit W̄ob the law was built for, N.
+    fn nominal_weight_on_bit(&self) -> f64;
+
+    /// The classical TOB-versus-bit-speed curve (Fig 3.4): the torque at angular speed `w` when
+    /// the total weight on bit equals W̄ob (f_bit = 0), solving f_bit(u̇, w) = 0 for u̇.
+    fn torque_at_nominal_weight(&self, w: f64) -> f64 {
+        let mut motion = BitMotion {
+            angular_speed: w,
+            ..BitMotion::default()
+        };
+        for _ in 0..50 {
+            let (load, jac) = self.load_and_jacobian(&motion, 1.0);
+            if jac.force_axial_speed == 0.0 || !jac.force_axial_speed.is_finite() {
+                break;
+            }
+            let step = load.axial_force / jac.force_axial_speed;
+            motion.axial_speed -= step;
+            if step.abs() <= 1e-15 * motion.axial_speed.abs().max(1e-12) {
+                break;
+            }
+        }
+        self.load(&motion, 1.0).torque
+    }
+}
+
+/// Builds the configured law for the weight on bit `weight_on_bit` (N).
+pub fn law_from_settings(settings: &BitRockSettings, weight_on_bit: f64) -> Box<dyn BitRockLaw> {
+    match *settings {
+        BitRockSettings::TuckerWang {
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            epsilon,
+        } => Box::new(TuckerWang {
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            epsilon,
+            weight_on_bit,
+        }),
+        BitRockSettings::Model2 { mu, alpha1, alpha2 } => Box::new(Model2 {
+            mu,
+            alpha1,
+            alpha2,
+            weight_on_bit,
+        }),
+        BitRockSettings::Rig1Dof { b0, b1, b2, b3 } => Box::new(Rig1Dof {
+            b0,
+            b1,
+            b2,
+            b3,
+            weight_on_bit,
+        }),
+    }
+}
+
+/// The checks every law must pass (STYLE example 11).
+#[cfg(test)]
+pub(crate) fn check_law(law: &dyn BitRockLaw) {
+    let name = law.name();
+    // Finite everywhere, including a bit at rest.
+    for &w in &[0.0, 1e-9, -1e-9, 0.5, -0.5, 10.0, -3.0, 40.0] {
+        for &v in &[0.0, 1e-3, -1e-3, 5e-3] {
+            let m = BitMotion {
+                axial_speed: v,
+                angular_speed: w,
+                angle: 0.3,
+            };
+            let (load, jac) = law.load_and_jacobian(&m, 1.0);
+            assert!(
+                load.axial_force.is_finite() && load.torque.is_finite(),
+                "{name}: load at w={w}, v={v}"
+            );
+            for d in [
+                jac.force_axial_speed,
+                jac.force_angular_speed,
+                jac.force_angle,
+                jac.torque_axial_speed,
+                jac.torque_angular_speed,
+                jac.torque_angle,
+            ] {
+                assert!(d.is_finite(), "{name}: Jacobian at w={w}, v={v}");
+            }
+        }
+    }
+    // Torque opposes rotation at the nominal weight on bit.
+    for &w in &[0.05, 0.5, 2.0, 10.0, 30.0] {
+        let t = law.torque_at_nominal_weight(w);
+        assert!(
+            t > 0.0,
+            "{name}: torque {t} at w = {w} does not oppose rotation"
+        );
+        let t = law.torque_at_nominal_weight(-w);
+        assert!(
+            t < 0.0,
+            "{name}: torque {t} at w = {} does not oppose rotation",
+            -w
+        );
+    }
+    // Continuity: the largest jump between neighbouring speeds halves with the spacing (a
+    // discontinuity would not shrink). The axial speed vanishes like w² at rest, as it does on
+    // the drilling curve, since an axial damper that stiffens without bound as w → 0 is part of
+    // Tucker–Wang. The grid is offset from w = 0 itself, where Tucker–Wang's damper is floored
+    // (see [`TuckerWang::MIN_SPEED`]).
+    let max_jump = |steps: usize| {
+        let at = |i: usize| {
+            let w = -5.0 + 1.234e-4 + 10.0 * i as f64 / steps as f64;
+            law.load(
+                &BitMotion {
+                    axial_speed: 1e-3 * w * w / (1.0 + w * w),
+                    angular_speed: w,
+                    angle: 0.0,
+                },
+                1.0,
+            )
+        };
+        (1..=steps).fold(0.0_f64, |m, i| {
+            let (a, b) = (at(i - 1), at(i));
+            m.max((a.torque - b.torque).abs())
+                .max((a.axial_force - b.axial_force).abs() * 1e-3)
+        })
+    };
+    let (coarse, fine) = (max_jump(10_000), max_jump(20_000));
+    assert!(
+        fine < 0.6 * coarse,
+        "{name}: jumps {coarse} → {fine} do not shrink with the spacing"
+    );
+    // The analytic Jacobian, where given, agrees with central differences.
+    let m = BitMotion {
+        axial_speed: 2e-3,
+        angular_speed: 3.0,
+        angle: 0.7,
+    };
+    let (_, jac) = law.load_and_jacobian(&m, 1.0);
+    let h = 1e-6;
+    let at = |du: f64, dw: f64, dth: f64| {
+        law.load(
+            &BitMotion {
+                axial_speed: m.axial_speed + du,
+                angular_speed: m.angular_speed + dw,
+                angle: m.angle + dth,
+            },
+            1.0,
+        )
+    };
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-5 * (a.abs() + b.abs()) + 1e-6;
+    let (p, q) = (at(h * 1e-3, 0.0, 0.0), at(-h * 1e-3, 0.0, 0.0));
+    assert!(
+        close(
+            jac.force_axial_speed,
+            (p.axial_force - q.axial_force) / (2e-3 * h)
+        ),
+        "{name}: ∂f/∂u̇"
+    );
+    assert!(
+        close(jac.torque_axial_speed, (p.torque - q.torque) / (2e-3 * h)),
+        "{name}: ∂t/∂u̇"
+    );
+    let (p, q) = (at(0.0, h, 0.0), at(0.0, -h, 0.0));
+    assert!(
+        close(
+            jac.force_angular_speed,
+            (p.axial_force - q.axial_force) / (2.0 * h)
+        ),
+        "{name}: ∂f/∂w"
+    );
+    assert!(
+        close(jac.torque_angular_speed, (p.torque - q.torque) / (2.0 * h)),
+        "{name}: ∂t/∂w"
+    );
+    let (p, q) = (at(0.0, 0.0, h), at(0.0, 0.0, -h));
+    assert!(
+        close(jac.torque_angle, (p.torque - q.torque) / (2.0 * h)),
+        "{name}: ∂t/∂θ"
+    );
+}
