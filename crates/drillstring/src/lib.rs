@@ -11,7 +11,9 @@
 pub mod bit_rock;
 pub mod config;
 pub mod fe;
+pub mod integrate;
 pub mod linalg;
 pub mod modal;
+pub mod system;
 pub mod test_models;
 pub mod units;

@@ -1,0 +1,595 @@
+//! The drill-string equations of motion ready for integration: the reduced model of Eq (3.42)
+//! and the full FE model of Eqs (3.35)/(3.36), each with a bit–rock law at the bit.
+//!
+//! Both have the form M q̈ = r(t, q, q̇) with
+//! r = −D q̇ − f_int(q, t) − d₂ Ω − f_bit b_u − t_bit b_θ,
+//! where the top rotation θ_top = Ω t has been removed (Eq 3.35) and b_u, b_θ pick the bit axial
+//! and torsional DOFs. This module owns the assembly of forces and Jacobians; it integrates
+//! nothing.
+
+use crate::bit_rock::{BitLoad, BitLoadJacobian, BitMotion, BitRockLaw};
+use crate::fe::{FeModel, torsion_dof};
+use crate::integrate::SecondOrderSystem;
+use crate::linalg::{BandLu, DenseLu, Singular};
+use crate::modal::{Constrained, ReducedBasis};
+use nalgebra::DMatrix;
+
+/// Everything worth recording at one instant.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Observation {
+    /// Time, s.
+    pub time: f64,
+    /// Top angle Ω t, rad.
+    pub top_angle: f64,
+    /// Top speed Ω, rad/s.
+    pub top_speed: f64,
+    /// Bit angle, rad.
+    pub bit_angle: f64,
+    /// Bit angular speed, rad/s.
+    pub bit_speed: f64,
+    /// Bit axial displacement from the prestressed state, m (positive downward).
+    pub bit_axial_displacement: f64,
+    /// Bit axial speed, m/s.
+    pub bit_axial_speed: f64,
+    /// Torque on bit t_bit, N m.
+    pub torque_on_bit: f64,
+    /// Total weight on bit 𝒲ob = W̄ob + f_bit, N.
+    pub weight_on_bit: f64,
+    /// Depth of cut, Eq (2.15) regularized as the law uses it, m/rad.
+    pub depth_of_cut: f64,
+    /// Torque applied by the top drive, N m.
+    pub top_torque: f64,
+}
+
+/// A drill-string model that can be integrated and observed.
+pub trait DrillString: SecondOrderSystem {
+    /// The state at t = 0: every node at speed Ω and the initial axial speed, θ = 0 (Section 3.6).
+    fn initial_state(&self, initial_axial_speed: f64) -> (Vec<f64>, Vec<f64>);
+    /// Derived quantities at (t, q, v).
+    fn observe(&mut self, t: f64, q: &[f64], v: &[f64]) -> Observation;
+    /// Sets the factor multiplying the law's cutting coefficient (1 = deterministic).
+    fn set_cutting_factor(&mut self, factor: f64);
+}
+
+/// Depth of cut δ_c = u̇/θ̇ (Eq 2.15) regularized like Tucker–Wang's torque: u̇ θ̇ /(θ̇² + ε²).
+fn depth_of_cut(motion: &BitMotion, epsilon: f64) -> f64 {
+    let w = motion.angular_speed;
+    motion.axial_speed * w / (w * w + epsilon * epsilon)
+}
+
+/// Regularization used for the reported depth of cut, rad/s (Tucker–Wang's ε).
+pub const DEPTH_OF_CUT_EPSILON: f64 = 2.0;
+
+/// The reduced-order model, Eq (3.42).
+#[derive(Debug)]
+pub struct ReducedSystem<'a, L: BitRockLaw + ?Sized> {
+    n: usize,
+    mass: Vec<f64>,
+    damping: Vec<f64>,
+    stiffness: Vec<f64>,
+    top_damping: Vec<f64>,
+    top_stiffness: Vec<f64>,
+    top_mass: Vec<f64>,
+    bit_axial: Vec<f64>,
+    bit_torsion: Vec<f64>,
+    top_self: (f64, f64),
+    top_speed: f64,
+    law: &'a L,
+    cutting_factor: f64,
+    mass_lu: DenseLu,
+    lu: DenseLu,
+    jq: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
+    let mut out = Vec::with_capacity(m.len());
+    for i in 0..m.nrows() {
+        for j in 0..m.ncols() {
+            out.push(m[(i, j)]);
+        }
+    }
+    out
+}
+
+impl<'a, L: BitRockLaw + ?Sized> ReducedSystem<'a, L> {
+    /// Builds Eq (3.42) from the basis; `fe` and `c` supply the top-row terms of the top torque.
+    pub fn new(
+        fe: &FeModel,
+        c: &Constrained,
+        basis: &ReducedBasis,
+        top_speed: f64,
+        law: &'a L,
+    ) -> Self {
+        let n = basis.len();
+        let top = torsion_dof(0);
+        let mass_column =
+            nalgebra::DVector::from_iterator(c.len(), c.free.iter().map(|&r| fe.mass[(r, top)]));
+        let mut mass_lu = DenseLu::new(n);
+        mass_lu
+            .entries_mut()
+            .copy_from_slice(&row_major(&basis.mass));
+        // m = ΦᵀM̄Φ is positive definite for a basis of independent columns.
+        let factored = mass_lu.factor_inplace();
+        debug_assert!(factored.is_ok(), "singular reduced mass matrix");
+        ReducedSystem {
+            n,
+            mass: row_major(&basis.mass),
+            damping: row_major(&basis.damping),
+            stiffness: row_major(&basis.stiffness),
+            top_damping: basis.top_damping.iter().copied().collect(),
+            top_stiffness: basis.top_stiffness.iter().copied().collect(),
+            top_mass: (basis.phi.transpose() * mass_column)
+                .iter()
+                .copied()
+                .collect(),
+            bit_axial: basis.bit_axial.iter().copied().collect(),
+            bit_torsion: basis.bit_torsion.iter().copied().collect(),
+            top_self: (fe.damping[(top, top)], fe.stiffness[(top, top)]),
+            top_speed,
+            law,
+            cutting_factor: 1.0,
+            mass_lu,
+            lu: DenseLu::new(n),
+            jq: vec![0.0; n * n],
+            scratch: vec![0.0; n],
+        }
+    }
+
+    #[inline]
+    fn motion(&self, q: &[f64], v: &[f64]) -> BitMotion {
+        BitMotion {
+            axial_speed: dot(&self.bit_axial, v),
+            angular_speed: dot(&self.bit_torsion, v),
+            angle: dot(&self.bit_torsion, q),
+        }
+    }
+
+    fn bit_axial_displacement(&self, q: &[f64]) -> f64 {
+        dot(&self.bit_axial, q)
+    }
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+impl<L: BitRockLaw + ?Sized> SecondOrderSystem for ReducedSystem<'_, L> {
+    fn dofs(&self) -> usize {
+        self.n
+    }
+
+    fn mass_mul_inplace(&self, x: &[f64], out: &mut [f64]) {
+        let n = self.n;
+        for i in 0..n {
+            out[i] = dot(&self.mass[i * n..(i + 1) * n], x);
+        }
+    }
+
+    fn mass_solve_inplace(&self, x: &mut [f64]) {
+        self.mass_lu.solve_inplace(x);
+    }
+
+    fn force_inplace(&mut self, t: f64, q: &[f64], v: &[f64], out: &mut [f64]) {
+        let n = self.n;
+        let load = self.law.load(&self.motion(q, v), self.cutting_factor);
+        let om = self.top_speed;
+        for i in 0..n {
+            let row = i * n..(i + 1) * n;
+            out[i] = -dot(&self.damping[row.clone()], v)
+                - dot(&self.stiffness[row], q)
+                - self.top_damping[i] * om
+                - self.top_stiffness[i] * om * t
+                - load.axial_force * self.bit_axial[i]
+                - load.torque * self.bit_torsion[i];
+        }
+    }
+
+    fn force_time_derivative_inplace(&mut self, _t: f64, _q: &[f64], _v: &[f64], out: &mut [f64]) {
+        for i in 0..self.n {
+            out[i] = -self.top_stiffness[i] * self.top_speed;
+        }
+    }
+
+    fn factor_inplace(&mut self, _t: f64, q: &[f64], v: &[f64], c: f64) -> Result<(), Singular> {
+        let n = self.n;
+        let (_, j) = self
+            .law
+            .load_and_jacobian(&self.motion(q, v), self.cutting_factor);
+        let (bu, bt) = (&self.bit_axial, &self.bit_torsion);
+        let s = self.lu.entries_mut();
+        for r in 0..n {
+            // −R_v row: d + b_u (f_u b_u + f_w b_θ)ᵀ + b_θ (t_u b_u + t_w b_θ)ᵀ
+            // −R_q row: k + b_u f_θ b_θᵀ + b_θ t_θ b_θᵀ
+            for col in 0..n {
+                let rv = self.damping[r * n + col]
+                    + bu[r] * (j.force_axial_speed * bu[col] + j.force_angular_speed * bt[col])
+                    + bt[r] * (j.torque_axial_speed * bu[col] + j.torque_angular_speed * bt[col]);
+                let rq = self.stiffness[r * n + col]
+                    + (bu[r] * j.force_angle + bt[r] * j.torque_angle) * bt[col];
+                self.jq[r * n + col] = -rq;
+                s[r * n + col] = self.mass[r * n + col] + c * rv + c * c * rq;
+            }
+        }
+        self.lu.factor_inplace()
+    }
+
+    fn force_q_jacobian_mul_inplace(&self, x: &[f64], out: &mut [f64]) {
+        let n = self.n;
+        for i in 0..n {
+            out[i] = dot(&self.jq[i * n..(i + 1) * n], x);
+        }
+    }
+
+    fn solve_inplace(&self, x: &mut [f64]) {
+        self.lu.solve_inplace(x);
+    }
+}
+
+impl<L: BitRockLaw + ?Sized> DrillString for ReducedSystem<'_, L> {
+    fn initial_state(&self, initial_axial_speed: f64) -> (Vec<f64>, Vec<f64>) {
+        // φ_rt and φ_ra are the uniform rotation and translation with unit entries, so uniform
+        // speeds are exactly their first two coordinates.
+        let mut v = vec![0.0; self.n];
+        v[0] = self.top_speed;
+        if self.bit_axial.get(1).is_some_and(|&b| b == 1.0) && !self.law.axially_locked() {
+            v[1] = initial_axial_speed;
+        }
+        (vec![0.0; self.n], v)
+    }
+
+    fn observe(&mut self, t: f64, q: &[f64], v: &[f64]) -> Observation {
+        let motion = self.motion(q, v);
+        let load = self.law.load(&motion, self.cutting_factor);
+        let mut acc = std::mem::take(&mut self.scratch);
+        self.force_inplace(t, q, v, &mut acc);
+        self.mass_solve_inplace(&mut acc);
+        let om = self.top_speed;
+        let top_torque = dot(&self.top_mass, &acc)
+            + dot(&self.top_damping, v)
+            + dot(&self.top_stiffness, q)
+            + self.top_self.0 * om
+            + self.top_self.1 * om * t;
+        self.scratch = acc;
+        observation(
+            t,
+            om,
+            motion,
+            load,
+            self.law,
+            self.bit_axial_displacement(q),
+            top_torque,
+        )
+    }
+
+    fn set_cutting_factor(&mut self, factor: f64) {
+        self.cutting_factor = factor;
+    }
+}
+
+fn observation<L: BitRockLaw + ?Sized>(
+    t: f64,
+    om: f64,
+    motion: BitMotion,
+    load: BitLoad,
+    law: &L,
+    bit_axial_displacement: f64,
+    top_torque: f64,
+) -> Observation {
+    Observation {
+        time: t,
+        top_angle: om * t,
+        top_speed: om,
+        bit_angle: motion.angle,
+        bit_speed: motion.angular_speed,
+        bit_axial_displacement,
+        bit_axial_speed: motion.axial_speed,
+        torque_on_bit: load.torque,
+        weight_on_bit: law.nominal_weight_on_bit() + load.axial_force,
+        depth_of_cut: depth_of_cut(&motion, DEPTH_OF_CUT_EPSILON),
+        top_torque,
+    }
+}
+
+/// The full finite-element model, Eq (3.36), or Eq (3.35) with K_g, in banded storage.
+#[derive(Debug)]
+pub struct FullSystem<'a, L: BitRockLaw + ?Sized> {
+    fe: &'a FeModel,
+    free: Vec<usize>,
+    mass: BandLu,
+    damping: BandLu,
+    stiffness: BandLu,
+    top_damping: Vec<f64>,
+    top_stiffness: Vec<f64>,
+    bit_axial: Option<usize>,
+    bit_torsion: usize,
+    top_speed: f64,
+    law: &'a L,
+    cutting_factor: f64,
+    /// u_s over all DOFs when K_g is included.
+    prestress: Option<Vec<f64>>,
+    mass_lu: BandLu,
+    lu: BandLu,
+    jq: BandLu,
+    full: Vec<f64>,
+    full_force: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+impl<'a, L: BitRockLaw + ?Sized> FullSystem<'a, L> {
+    /// Builds the full model; `prestress` (u_s over all DOFs) switches K_g on.
+    pub fn new(
+        fe: &'a FeModel,
+        c: &Constrained,
+        top_speed: f64,
+        law: &'a L,
+        prestress: Option<Vec<f64>>,
+    ) -> Self {
+        let n = c.len();
+        // With K_g an element couples all four of its DOFs: three off-diagonals after removing θ_top.
+        let band = 3;
+        let to_band = |m: &DMatrix<f64>| {
+            let mut b = BandLu::new(n, band, band);
+            for i in 0..n {
+                for j in i.saturating_sub(band)..(i + band + 1).min(n) {
+                    let v = m[(i, j)];
+                    if v != 0.0 {
+                        b.add(i, j, v);
+                    }
+                }
+            }
+            b
+        };
+        let mass = to_band(&c.mass);
+        let mut mass_lu = mass.clone();
+        let factored = mass_lu.factor_inplace();
+        debug_assert!(factored.is_ok(), "singular mass matrix");
+        FullSystem {
+            fe,
+            free: c.free.clone(),
+            damping: to_band(&c.damping),
+            stiffness: to_band(&c.stiffness),
+            mass,
+            top_damping: c.top_damping_column.iter().copied().collect(),
+            top_stiffness: c.top_stiffness_column.iter().copied().collect(),
+            bit_axial: c.bit_axial_row,
+            bit_torsion: c.bit_torsion_row,
+            top_speed,
+            law,
+            cutting_factor: 1.0,
+            prestress,
+            mass_lu,
+            lu: BandLu::new(n, band, band),
+            jq: BandLu::new(n, band, band),
+            full: vec![0.0; fe.dofs()],
+            full_force: vec![0.0; fe.dofs()],
+            scratch: vec![0.0; n],
+        }
+    }
+
+    fn motion(&self, q: &[f64], v: &[f64]) -> BitMotion {
+        BitMotion {
+            axial_speed: self.bit_axial.map_or(0.0, |i| v[i]),
+            angular_speed: v[self.bit_torsion],
+            angle: q[self.bit_torsion],
+        }
+    }
+
+    /// Fills the full displacement vector u_d (θ_top = Ω t, locked DOFs zero).
+    fn scatter(&mut self, t: f64, q: &[f64]) {
+        self.full.fill(0.0);
+        for (i, &d) in self.free.iter().enumerate() {
+            self.full[d] = q[i];
+        }
+        self.full[torsion_dof(0)] = self.top_speed * t;
+    }
+
+    /// Internal force restricted to the free rows (including the top column's k_e2 Ω t).
+    fn internal_force(&mut self, t: f64, q: &[f64], out: &mut [f64]) {
+        if self.prestress.is_none() {
+            self.stiffness.mul_inplace(q, out);
+            for i in 0..out.len() {
+                out[i] += self.top_stiffness[i] * self.top_speed * t;
+            }
+            return;
+        }
+        self.scatter(t, q);
+        if let Some(us) = &self.prestress {
+            self.fe
+                .nonlinear_internal_force_inplace(us, &self.full, &mut self.full_force);
+        }
+        for (i, &d) in self.free.iter().enumerate() {
+            out[i] = self.full_force[d];
+        }
+    }
+
+    /// −∂f_int/∂q into `jq` (band), by central differences per element when K_g is on.
+    fn assemble_stiffness_jacobian(&mut self, t: f64, q: &[f64]) {
+        self.jq.clear();
+        if self.prestress.is_none() {
+            self.jq.add_scaled(-1.0, &self.stiffness);
+            return;
+        }
+        self.scatter(t, q);
+        let Some(us) = &self.prestress else {
+            return;
+        };
+        let mut position = vec![usize::MAX; self.fe.dofs()];
+        for (i, &d) in self.free.iter().enumerate() {
+            position[d] = i;
+        }
+        for (e, el) in self.fe.elements.iter().enumerate() {
+            let dofs = [2 * e, 2 * e + 1, 2 * e + 2, 2 * e + 3];
+            let ke = el.stiffness();
+            let force = |ud: &[f64; 4]| -> [f64; 4] {
+                let total: [f64; 4] = std::array::from_fn(|a| us[dofs[a]] + ud[a]);
+                let kg = el.geometric_stiffness(
+                    (total[2] - total[0]) / el.length,
+                    (total[3] - total[1]) / el.length,
+                );
+                std::array::from_fn(|a| {
+                    (0..4).map(|b| ke[a][b] * ud[b] + kg[a][b] * total[b]).sum()
+                })
+            };
+            let base: [f64; 4] = dofs.map(|d| self.full[d]);
+            for b in 0..4 {
+                let col = position[dofs[b]];
+                if col == usize::MAX {
+                    continue;
+                }
+                let h = 1e-7 * base[b].abs().max(1e-3);
+                let (mut plus, mut minus) = (base, base);
+                plus[b] += h;
+                minus[b] -= h;
+                let (fp, fm) = (force(&plus), force(&minus));
+                for a in 0..4 {
+                    let row = position[dofs[a]];
+                    if row != usize::MAX {
+                        self.jq.add(row, col, -(fp[a] - fm[a]) / (2.0 * h));
+                    }
+                }
+            }
+        }
+    }
+
+    fn add_bit_terms(&mut self, j: &BitLoadJacobian, c: f64) {
+        let t = self.bit_torsion;
+        // −R_v and −R_q bit blocks: S += c (∂load/∂v) + c² (∂load/∂q), jq −= ∂load/∂q.
+        self.lu
+            .add(t, t, c * j.torque_angular_speed + c * c * j.torque_angle);
+        self.jq.add(t, t, -j.torque_angle);
+        if let Some(u) = self.bit_axial {
+            self.lu.add(u, u, c * j.force_axial_speed);
+            self.lu
+                .add(u, t, c * j.force_angular_speed + c * c * j.force_angle);
+            self.lu.add(t, u, c * j.torque_axial_speed);
+            self.jq.add(u, t, -j.force_angle);
+        }
+    }
+}
+
+impl<L: BitRockLaw + ?Sized> SecondOrderSystem for FullSystem<'_, L> {
+    fn dofs(&self) -> usize {
+        self.free.len()
+    }
+
+    fn mass_mul_inplace(&self, x: &[f64], out: &mut [f64]) {
+        self.mass.mul_inplace(x, out);
+    }
+
+    fn mass_solve_inplace(&self, x: &mut [f64]) {
+        self.mass_lu.solve_inplace(x);
+    }
+
+    fn force_inplace(&mut self, t: f64, q: &[f64], v: &[f64], out: &mut [f64]) {
+        let load = self.law.load(&self.motion(q, v), self.cutting_factor);
+        let mut work = std::mem::take(&mut self.scratch);
+        self.internal_force(t, q, &mut work);
+        self.damping.mul_inplace(v, out);
+        for i in 0..out.len() {
+            out[i] = -out[i] - work[i] - self.top_damping[i] * self.top_speed;
+        }
+        self.scratch = work;
+        out[self.bit_torsion] -= load.torque;
+        if let Some(u) = self.bit_axial {
+            out[u] -= load.axial_force;
+        }
+    }
+
+    fn force_time_derivative_inplace(&mut self, t: f64, q: &[f64], v: &[f64], out: &mut [f64]) {
+        if self.prestress.is_none() {
+            for i in 0..out.len() {
+                out[i] = -self.top_stiffness[i] * self.top_speed;
+            }
+            return;
+        }
+        // With K_g the top rotation enters nonlinearly: difference the internal force in t.
+        let h = 1e-6 * t.abs().max(1.0);
+        let mut plus = vec![0.0; out.len()];
+        let mut minus = vec![0.0; out.len()];
+        self.force_inplace(t + h, q, v, &mut plus);
+        self.force_inplace(t - h, q, v, &mut minus);
+        for i in 0..out.len() {
+            out[i] = (plus[i] - minus[i]) / (2.0 * h);
+        }
+    }
+
+    fn factor_inplace(&mut self, t: f64, q: &[f64], v: &[f64], c: f64) -> Result<(), Singular> {
+        let (_, j) = self
+            .law
+            .load_and_jacobian(&self.motion(q, v), self.cutting_factor);
+        self.assemble_stiffness_jacobian(t, q);
+        self.lu.clear();
+        self.lu.add_scaled(1.0, &self.mass);
+        self.lu.add_scaled(c, &self.damping);
+        self.lu.add_scaled(-c * c, &self.jq);
+        self.add_bit_terms(&j, c);
+        self.lu.factor_inplace()
+    }
+
+    fn force_q_jacobian_mul_inplace(&self, x: &[f64], out: &mut [f64]) {
+        self.jq.mul_inplace(x, out);
+    }
+
+    fn solve_inplace(&self, x: &mut [f64]) {
+        self.lu.solve_inplace(x);
+    }
+}
+
+impl<L: BitRockLaw + ?Sized> DrillString for FullSystem<'_, L> {
+    fn initial_state(&self, initial_axial_speed: f64) -> (Vec<f64>, Vec<f64>) {
+        let v = self
+            .free
+            .iter()
+            .map(|&d| {
+                if d % 2 == 1 {
+                    self.top_speed
+                } else if self.law.axially_locked() {
+                    0.0
+                } else {
+                    initial_axial_speed
+                }
+            })
+            .collect();
+        (vec![0.0; self.free.len()], v)
+    }
+
+    fn observe(&mut self, t: f64, q: &[f64], v: &[f64]) -> Observation {
+        let motion = self.motion(q, v);
+        let load = self.law.load(&motion, self.cutting_factor);
+        let n = self.free.len();
+        let mut acc = vec![0.0; n];
+        self.force_inplace(t, q, v, &mut acc);
+        self.mass_solve_inplace(&mut acc);
+        // Top torque = row θ_top of M ü + D u̇ + f_int over all DOFs (ü_top = 0, u̇_top = Ω).
+        let top = torsion_dof(0);
+        let fe = self.fe;
+        let om = self.top_speed;
+        let mut torque = fe.damping[(top, top)] * om;
+        for (i, &d) in self.free.iter().enumerate() {
+            torque += fe.mass[(top, d)] * acc[i] + fe.damping[(top, d)] * v[i];
+        }
+        match &self.prestress {
+            None => {
+                torque += fe.stiffness[(top, top)] * om * t;
+                for (i, &d) in self.free.iter().enumerate() {
+                    torque += fe.stiffness[(top, d)] * q[i];
+                }
+            }
+            Some(_) => {
+                self.scatter(t, q);
+                if let Some(us) = &self.prestress {
+                    fe.nonlinear_internal_force_inplace(us, &self.full, &mut self.full_force);
+                }
+                torque += self.full_force[top];
+            }
+        }
+        let axial = self.bit_axial.map_or(0.0, |i| q[i]);
+        observation(t, om, motion, load, self.law, axial, torque)
+    }
+
+    fn set_cutting_factor(&mut self, factor: f64) {
+        self.cutting_factor = factor;
+    }
+}
