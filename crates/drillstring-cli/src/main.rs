@@ -1,3 +1,5 @@
 //! The `drillstring` command-line program.
 
+mod table;
+
 fn main() {}
