@@ -1,5 +1,6 @@
 //! The `drillstring` command-line program.
 
+mod plot;
 mod table;
 
 fn main() {}
