@@ -1,6 +1,37 @@
-//! The `drillstring` command-line program.
+//! The `drillstring` command-line program: reads case files and flags, calls the library, writes
+//! results (JSON, Parquet, CSV, PNG/SVG plots). All numerics live in the `drillstring` library.
+//!
+//! Exit codes: 0 success, 1 a run that failed, 2 bad input (case file, flags, data files).
 
+// Each subcommand's module is a domain noun; shared pieces sit beside them.
+mod args;
+mod commands;
+mod output;
 mod plot;
+mod progress;
 mod table;
 
-fn main() {}
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let cli = match args::Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            // clap prints its own usage/help text.
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    match commands::dispatch(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err}");
+            for cause in err.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            ExitCode::from(if args::is_bad_input(&err) { 2 } else { 1 })
+        }
+    }
+}

@@ -111,19 +111,53 @@ pub enum IntegrationError {
 /// The method's name, for reports.
 pub const METHOD_NAME: &str = "rosenbrock-23 (ode23s, L-stable, dense output)";
 
-/// Integrates from (t0, q0, v0) to `t_end`, calling `observe(t, q, v)` at t0 + k·dt_out (k ≥ 0,
-/// through `t_end`) with values from the method's continuous extension. `observe` returns
-/// `false` to stop early (a stop reason, not an error). Returns the state at the last step.
+/// Called with (t, q, v) at every output time; returns `false` to stop early.
+pub type Observer<'a> = dyn FnMut(f64, &[f64], &[f64]) -> bool + 'a;
+
+/// Where an integration starts and how often it reports.
+#[derive(Debug, Clone, Copy)]
+pub struct Span<'a> {
+    /// Start time, s.
+    pub t0: f64,
+    /// End time, s.
+    pub t_end: f64,
+    /// Output interval, s.
+    pub dt_out: f64,
+    /// Initial generalized displacements.
+    pub q0: &'a [f64],
+    /// Initial generalized velocities.
+    pub v0: &'a [f64],
+}
+
+/// The state where an integration stopped.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Finish {
+    /// Time reached, s.
+    pub time: f64,
+    /// Generalized displacements.
+    pub q: Vec<f64>,
+    /// Generalized velocities.
+    pub v: Vec<f64>,
+    /// Work done.
+    pub stats: SolverStats,
+}
+
+/// Integrates over `span`, calling `observe(t, q, v)` at t0 + k·dt_out (k ≥ 0, through t_end)
+/// with values from the method's continuous extension. `observe` returns `false` to stop early
+/// (a stop reason, not an error).
 pub fn integrate<S: SecondOrderSystem + ?Sized>(
     system: &mut S,
-    t0: f64,
-    q0: &[f64],
-    v0: &[f64],
-    t_end: f64,
-    dt_out: f64,
+    span: Span<'_>,
     tol: &Tolerances,
-    observe: &mut dyn FnMut(f64, &[f64], &[f64]) -> bool,
-) -> Result<(Vec<f64>, Vec<f64>, SolverStats), IntegrationError> {
+    observe: &mut Observer<'_>,
+) -> Result<Finish, IntegrationError> {
+    let Span {
+        t0,
+        t_end,
+        dt_out,
+        q0,
+        v0,
+    } = span;
     let n = system.dofs();
     let nn = 2 * n;
     let d = 1.0 / (2.0 + std::f64::consts::SQRT_2);
@@ -159,7 +193,7 @@ pub fn integrate<S: SecondOrderSystem + ?Sized>(
     let out_time = |k: u64| t0 + k as f64 * dt_out;
     // Emit the initial point.
     if !observe(t0, &y[..n], &y[n..]) {
-        return Ok((y[..n].to_vec(), y[n..].to_vec(), stats));
+        return Ok(finish(t0, &y, n, stats));
     }
     next_out += 1;
 
@@ -245,7 +279,7 @@ pub fn integrate<S: SecondOrderSystem + ?Sized>(
         }
 
         // Accepted: output through the continuous extension on (t, tnew].
-        while next_out > 0 && out_time(next_out) <= tnew * (1.0 + 1e-14) {
+        while out_time(next_out) <= tnew * (1.0 + 1e-14) {
             let to = out_time(next_out).min(tnew);
             let s = (to - t) / h;
             let a1 = s * (1.0 - s) / (1.0 - 2.0 * d);
@@ -256,7 +290,7 @@ pub fn integrate<S: SecondOrderSystem + ?Sized>(
             next_out += 1;
             if !observe(to, &yout[..n], &yout[n..]) {
                 stats.steps += 1;
-                return Ok((yout[..n].to_vec(), yout[n..].to_vec(), stats));
+                return Ok(finish(to, &yout, n, stats));
             }
         }
         stats.steps += 1;
@@ -273,7 +307,16 @@ pub fn integrate<S: SecondOrderSystem + ?Sized>(
         };
         h = (h * grow).min(tol.max_step);
     }
-    Ok((y[..n].to_vec(), y[n..].to_vec(), stats))
+    Ok(finish(t, &y, n, stats))
+}
+
+fn finish(time: f64, y: &[f64], n: usize, stats: SolverStats) -> Finish {
+    Finish {
+        time,
+        q: y[..n].to_vec(),
+        v: y[n..].to_vec(),
+        stats,
+    }
 }
 
 /// out = M̂ x with M̂ = diag(I, M).
@@ -386,12 +429,19 @@ mod tests {
             absolute: rtol * 1e-2,
             ..Tolerances::default()
         };
-        let (q, _, stats) = integrate(o, 0.0, &[0.0], &[0.0], t_end, 0.01, &tol, &mut |t, q, _| {
+        let span = Span {
+            t0: 0.0,
+            t_end,
+            dt_out: 0.01,
+            q0: &[0.0],
+            v0: &[0.0],
+        };
+        let end = integrate(o, span, &tol, &mut |t, q, _| {
             trace.push((t, q[0]));
             true
         })
         .unwrap();
-        (q[0], stats, trace)
+        (end.q[0], end.stats, trace)
     }
 
     #[test]

@@ -14,6 +14,7 @@ pub mod fe;
 pub mod integrate;
 pub mod linalg;
 pub mod modal;
+pub mod simulate;
 pub mod stats;
 pub mod system;
 pub mod test_models;

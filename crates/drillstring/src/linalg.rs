@@ -163,28 +163,20 @@ impl BandLu {
 
     /// y = A x (before factorization).
     pub fn mul_inplace(&self, x: &[f64], y: &mut [f64]) {
-        for (i, yi) in y.iter_mut().enumerate().take(self.n) {
+        let width = self.kl + self.ku + 1;
+        for i in 0..self.n {
             let lo = i.saturating_sub(self.kl);
             let hi = (i + self.ku).min(self.n - 1);
-            let mut s = 0.0;
-            for (j, xj) in x.iter().enumerate().take(hi + 1).skip(lo) {
-                s += self.a[self.index(i, j)] * xj;
-            }
-            *yi = s;
+            let row = &self.a[i * width + (lo + self.kl - i)..i * width + (hi + self.kl - i) + 1];
+            y[i] = row.iter().zip(&x[lo..=hi]).map(|(a, b)| a * b).sum();
         }
     }
 
-    /// Copies `other` scaled by `c` into the band (same shape or narrower band).
+    /// Adds `c` times `other`, a band matrix of the same shape.
     pub fn add_scaled(&mut self, c: f64, other: &BandLu) {
-        for i in 0..other.n {
-            let lo = i.saturating_sub(other.kl);
-            let hi = (i + other.ku).min(other.n - 1);
-            for j in lo..=hi {
-                let v = other.a[other.index(i, j)];
-                if v != 0.0 {
-                    self.add(i, j, c * v);
-                }
-            }
+        debug_assert_eq!((self.n, self.kl, self.ku), (other.n, other.kl, other.ku));
+        for (a, b) in self.a.iter_mut().zip(&other.a) {
+            *a += c * b;
         }
     }
 

@@ -1,0 +1,158 @@
+//! Command-line arguments: the subcommands, their flags, and quantity flags that accept units
+//! ("--wob 100kN", "--wob '100 kN'", or a plain number in the flag's documented unit).
+
+use anyhow::Result;
+use clap::{Args, Parser, Subcommand};
+use drillstring::config::{Case, ConfigError};
+use drillstring::units::{Dimension, parse_quantity};
+use std::path::{Path, PathBuf};
+
+/// Bad input from the user: a flag, a file, a value. Exit code 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadInput(pub String);
+
+/// Whether an error is the user's input (exit code 2) rather than a failed run (exit code 1).
+pub fn is_bad_input(err: &anyhow::Error) -> bool {
+    err.chain()
+        .any(|e| e.is::<BadInput>() || e.is::<ConfigError>())
+}
+
+/// Simulate the coupled axial–torsional vibration of a drill-string (stick-slip),
+/// deterministically and under uncertainty in the rock.
+#[derive(Debug, Parser)]
+#[command(name = "drillstring", version, about, long_about = None, propagate_version = true)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the main study of a case (for now: the modes of the default case).
+    #[command(after_help = "Example:\n  drillstring run\n  drillstring run my_case.toml")]
+    Run(RunArgs),
+    /// Print the default case file, or validate and print a resolved case file.
+    #[command(
+        after_help = "Examples:\n  drillstring config > my_case.toml\n  drillstring config --check my_case.toml"
+    )]
+    Config(ConfigArgs),
+    /// Natural frequencies, damping ratios and mode shapes (Table 3.2, Figs 3.5, 3.11–3.18).
+    #[command(
+        after_help = "Examples:\n  drillstring modes\n  drillstring modes --json\n  drillstring modes --config my_case.toml --out modes/"
+    )]
+    Modes(ModesArgs),
+    /// Deterministic time response: stick-slip severity, spectra, plots (Section 3.6).
+    #[command(
+        after_help = "Examples:\n  drillstring simulate --wob 100kN --out sim100\n  drillstring simulate --wob 65 --rpm 95.5 --json\n  drillstring simulate --model full --nonlinear --duration 100"
+    )]
+    Simulate(SimulateArgs),
+}
+
+/// Flags shared by every command that reads a case.
+#[derive(Debug, Args, Clone)]
+pub struct CaseArgs {
+    /// Case file (TOML) merged over the default case.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+}
+
+/// `drillstring run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Case file (TOML) merged over the default case.
+    #[arg(value_name = "CASE.toml")]
+    pub case: Option<PathBuf>,
+}
+
+/// `drillstring config`.
+#[derive(Debug, Args)]
+pub struct ConfigArgs {
+    /// Validate this case file and print it resolved (SI units).
+    #[arg(long, value_name = "FILE")]
+    pub check: Option<PathBuf>,
+}
+
+/// `drillstring modes`.
+#[derive(Debug, Args)]
+pub struct ModesArgs {
+    #[command(flatten)]
+    pub case: CaseArgs,
+    /// Print the modes as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Write mode-shape, strain and convergence plots and their data here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// `drillstring simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    pub case: CaseArgs,
+    /// Top speed Ω (plain number: RPM), e.g. 95.5 or "10 rad/s".
+    #[arg(long, value_name = "SPEED")]
+    pub rpm: Option<String>,
+    /// Weight on bit W̄ob (plain number: kN), e.g. 100, 100kN or "22 klbf".
+    #[arg(long, value_name = "FORCE")]
+    pub wob: Option<String>,
+    /// Simulated time (plain number: s).
+    #[arg(long, value_name = "TIME")]
+    pub duration: Option<String>,
+    /// Output interval (plain number: s).
+    #[arg(long, value_name = "TIME")]
+    pub dt: Option<String>,
+    /// Reduced (modal) or full FE model.
+    #[arg(long, value_name = "KIND")]
+    pub model: Option<String>,
+    /// Include the geometric nonlinear stiffness K_g (full model only).
+    #[arg(long)]
+    pub nonlinear: bool,
+    /// Bit–rock law: tucker-wang, model-2 or rig-1dof.
+    #[arg(long, value_name = "NAME")]
+    pub law: Option<String>,
+    /// Print the summary as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Write summary.json, timeseries.parquet and plots here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// Reads a quantity flag: a plain number is in `default_unit`.
+pub fn quantity_flag(
+    flag: &str,
+    text: &str,
+    dimension: Dimension,
+    default_unit: &str,
+) -> Result<f64> {
+    parse_quantity(text, dimension, default_unit).map_err(|e| {
+        BadInput(format!(
+            "--{flag}: {e} (a plain number is in {default_unit})"
+        ))
+        .into()
+    })
+}
+
+/// Reads the case file (if any) merged over the default case, as a TOML table.
+pub fn case_table(path: Option<&Path>) -> Result<toml::Table> {
+    let text = match path {
+        Some(p) => std::fs::read_to_string(p)
+            .map_err(|e| BadInput(format!("cannot read case file {}: {e}", p.display())))?,
+        None => String::new(),
+    };
+    Case::merged_table(&text).map_err(|e| match path {
+        Some(p) => anyhow::Error::new(e).context(format!("in case file {}", p.display())),
+        None => e.into(),
+    })
+}
+
+/// Sets `section.key = value` in a case table (flags override the case file).
+pub fn set_key(table: &mut toml::Table, section: &str, key: &str, value: toml::Value) {
+    if let Some(toml::Value::Table(t)) = table.get_mut(section) {
+        t.insert(key.to_string(), value);
+    }
+}

@@ -1,0 +1,22 @@
+//! `drillstring config`: print the default case file, or validate one and print it resolved.
+
+use crate::args::{BadInput, ConfigArgs};
+use anyhow::Result;
+use drillstring::config::{Case, DEFAULT_CASE_TOML};
+
+/// Runs the command.
+pub fn run(args: &ConfigArgs) -> Result<()> {
+    match &args.check {
+        None => print!("{DEFAULT_CASE_TOML}"),
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| BadInput(format!("cannot read case file {}: {e}", path.display())))?;
+            let case = Case::from_toml(&text).map_err(|e| {
+                anyhow::Error::new(e).context(format!("in case file {}", path.display()))
+            })?;
+            println!("# {} is valid. Resolved values (SI units):", path.display());
+            println!("{case:#?}");
+        }
+    }
+    Ok(())
+}

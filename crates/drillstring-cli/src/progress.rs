@@ -1,0 +1,19 @@
+//! Progress bars for anything that takes more than a second: shown on a terminal only (never
+//! when stderr is redirected, so logs and pipes stay clean).
+
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+
+/// A bar over `total` units labelled `what`; hidden unless stderr is a terminal and not `quiet`.
+pub fn bar(total: u64, what: &str, unit: &str, quiet: bool) -> ProgressBar {
+    if quiet || !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(total);
+    let template =
+        format!("{what} [{{bar:40}}] {{pos}}/{{len}} {unit}  {{elapsed}} elapsed, ETA {{eta}}");
+    if let Ok(style) = ProgressStyle::with_template(&template) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
+}
