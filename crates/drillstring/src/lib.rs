@@ -4,4 +4,5 @@
 //! configuration → string model → modal reduction → bit–rock law and stochastic process →
 //! system → integrator → ensemble → statistics. Equation numbers refer to the dissertation
 //! "Stochastic modeling and simulation of the coupled axial-torsional vibration of a drill-string".
+pub mod rng;
 pub mod stats;
