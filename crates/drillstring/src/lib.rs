@@ -4,5 +4,6 @@
 //! configuration → string model → modal reduction → bit–rock law and stochastic process →
 //! system → integrator → ensemble → statistics. Equation numbers refer to the dissertation
 //! "Stochastic modeling and simulation of the coupled axial-torsional vibration of a drill-string".
+pub mod process;
 pub mod rng;
 pub mod stats;
