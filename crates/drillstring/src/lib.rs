@@ -6,4 +6,5 @@
 //! "Stochastic modeling and simulation of the coupled axial-torsional vibration of a drill-string".
 pub mod process;
 pub mod rng;
+pub mod sde;
 pub mod stats;
