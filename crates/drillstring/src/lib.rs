@@ -8,3 +8,4 @@ pub mod process;
 pub mod rng;
 pub mod sde;
 pub mod stats;
+pub mod verify;
