@@ -95,7 +95,7 @@ pub struct LinearCoefficients {
 /// drift, diffusion, the exact transition, the stationary variance and the offset h follow.
 ///
 /// Contract: σ(w)²/(2κ(w)) must be the same at every bit speed with κ(w) > 0 (true for Eqs 4.9
-/// and 4.17). Otherwise E[A₄] = a₄ₘ (Eq 4.3) could not hold with one constant h.
+/// and 4.17). Otherwise E\[A₄\] = a₄ₘ (Eq 4.3) could not hold with one constant h.
 pub trait Process {
     /// Short identifier, used by the configuration and in reports.
     fn name(&self) -> &'static str;
@@ -135,8 +135,8 @@ pub trait Process {
         (c.rate > 0.0).then(|| c.intensity * c.intensity / (2.0 * c.rate))
     }
 
-    /// The offset h of Eq. (4.2), chosen so that E[(h + H)²] = h² + E[H²] = 1 in stationarity
-    /// (Eqs 4.3, 4.13–4.14, 4.24), hence E[A₄] = a₄ₘ: h = √(1 − σ²/(2κ)).
+    /// The offset h of Eq. (4.2), chosen so that E\[(h + H)²\] = h² + E\[H²\] = 1 in stationarity
+    /// (Eqs 4.3, 4.13–4.14, 4.24), hence E\[A₄\] = a₄ₘ: h = √(1 − σ²/(2κ)).
     ///
     /// By the trait's contract the stationary variance does not depend on w, so it is taken at
     /// w = 1 rad/s. NaN if the process does not revert there.
@@ -149,7 +149,7 @@ pub trait Process {
 /// Ornstein–Uhlenbeck process, Eq. (4.9): dY = −b₁ Y dt + b₂ dW, Y(0) = 0.
 ///
 /// Its stationary spectrum is the Lorentzian of Eq. (4.4) and its moments are Eq. (4.11):
-/// E[Y] = 0, E[Y²] = b₂²/(2b₁)(1 − e^{−2b₁t}). Defaults b₁ = 1.0 s⁻¹, b₂ = 0.05 s^{−1/2} (§4.3).
+/// E\[Y\] = 0, E\[Y²\] = b₂²/(2b₁)(1 − e^{−2b₁t}). Defaults b₁ = 1.0 s⁻¹, b₂ = 0.05 s^{−1/2} (§4.3).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OrnsteinUhlenbeck {
     b1: f64,
@@ -175,7 +175,7 @@ impl OrnsteinUhlenbeck {
         self.b2
     }
 
-    /// E[Y(t)] and E[Y²(t)] from Y(0) = 0, Eq. (4.11).
+    /// E\[Y(t)\] and E\[Y²(t)\] from Y(0) = 0, Eq. (4.11).
     pub fn moments(&self, t: f64) -> (f64, f64) {
         let variance = self.b2 * self.b2 / (2.0 * self.b1) * -(-2.0 * self.b1 * t).exp_m1();
         (0.0, variance)

@@ -196,7 +196,7 @@ impl Scheme for EulerMaruyama {
 /// so the scheme is Itô-consistent for any noise (the formal Heun generalisation, Eq D.2, is
 /// not). The corrector drift is evaluated at tᵢ₊₁ (SPEC §4 item 4; D.3 prints tᵢ). Orders:
 /// strong ½ for multiplicative noise, strong 1 for additive noise, weak 1
-/// (Gard, *Introduction to Stochastic Differential Equations*, 1988, ref. [85]; Kloeden & Platen
+/// (Gard, *Introduction to Stochastic Differential Equations*, 1988, dissertation ref. \[85\]; Kloeden & Platen
 /// 1992 §15.1). [`crate::verify`] checks strong order 1 on the additive linear test problem.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ModifiedHeun;

@@ -1,6 +1,6 @@
 //! The numerical checks of Appendix B and §4.1 as library functions returning data: convergence
 //! orders of the SDE schemes (Figs B.5/B.6), Itô versus Stratonovich integrals (Eqs B.17/B.18),
-//! the Ornstein–Uhlenbeck moments (Eq 4.11) and spectrum (Eq 4.4), and E[A₄] = a₄ₘ (Eq 4.3).
+//! the Ornstein–Uhlenbeck moments (Eq 4.11) and spectrum (Eq 4.4), and E\[A₄\] = a₄ₘ (Eq 4.3).
 //!
 //! Each check is deterministic for a given seed: path `i` draws its noise from
 //! `NoiseStream::new(seed, i, stream)` with a stream id owned by the check, and per-path results
@@ -603,8 +603,8 @@ pub fn ou_power_spectral_density(seed: u64) -> CheckReport {
     )
 }
 
-/// E[A₄] = a₄ₘ (Eq 4.3): mean of a₄ₘ(h + H)² over 10⁴ pre-simulated (15 s at w = 10 rad/s) OU
-/// and CP samples with the default parameters. `measured` is the larger |E[A₄]/a₄ₘ − 1|; band
+/// E\[A₄\] = a₄ₘ (Eq 4.3): mean of a₄ₘ(h + H)² over 10⁴ pre-simulated (15 s at w = 10 rad/s) OU
+/// and CP samples with the default parameters. `measured` is the larger |E\[A₄\]/a₄ₘ − 1|; band
 /// [0, 0.005].
 pub fn mean_cutting_coefficient(seed: u64) -> CheckReport {
     let paths = 10_000u64;
