@@ -393,3 +393,80 @@ mod tests {
         assert!(basis.stiffness[(0, 2)].abs() > 1e-6);
     }
 }
+
+/// The reduced model in its own modal coordinates: q = X η with Xᵀ m X = I and Xᵀ k X = Λ.
+///
+/// Because D = α M + β K_e (Rayleigh), d = α m + β k and Xᵀ d X = α I + β Λ: the reduced model
+/// of Eq (3.42) becomes independent damped oscillators coupled only through the bit forces and
+/// the top boundary condition. This is the same model, written so that each step costs O(n).
+#[derive(Debug, Clone)]
+pub struct Decoupled {
+    /// X: reduced coordinates of each decoupled mode (columns).
+    pub x: DMatrix<f64>,
+    /// Λ: squared circular frequency of each decoupled mode, rad²/s² (≥ 0).
+    pub stiffness: Vec<f64>,
+    /// Damping α + β λ of each mode, 1/s.
+    pub damping: Vec<f64>,
+    /// Xᵀ d₂r.
+    pub top_damping: Vec<f64>,
+    /// Xᵀ k_e2r.
+    pub top_stiffness: Vec<f64>,
+    /// Xᵀ Φᵀ (column θ_top of M restricted to the free rows): top-drive inertia coupling.
+    pub top_mass: Vec<f64>,
+    /// Bit axial row of Φ X.
+    pub bit_axial: Vec<f64>,
+    /// Bit torsion row of Φ X.
+    pub bit_torsion: Vec<f64>,
+    /// X⁻¹ = Xᵀ m, to map reduced coordinates to decoupled ones.
+    pub x_inverse: DMatrix<f64>,
+}
+
+impl Decoupled {
+    /// Diagonalizes the reduced model; `top_mass_column` is M[free, θ_top].
+    pub fn new(
+        basis: &ReducedBasis,
+        top_mass_column: &DVector<f64>,
+        alpha: f64,
+        beta: f64,
+    ) -> Decoupled {
+        let (values, x) = generalized_symmetric_eigen(&basis.stiffness, &basis.mass);
+        let scale = values.iter().fold(0.0_f64, |a, &v| a.max(v.abs()));
+        // The rigid axial mode comes out at ±1e-11 relative: it is exactly zero.
+        let stiffness: Vec<f64> = values
+            .iter()
+            .map(|&v| if v.abs() <= 1e-12 * scale { 0.0 } else { v })
+            .collect();
+        let damping = stiffness.iter().map(|&l| alpha + beta * l).collect();
+        let project = |v: &DVector<f64>| (x.transpose() * v).iter().copied().collect::<Vec<f64>>();
+        let top_mass = basis.phi.transpose() * top_mass_column;
+        Decoupled {
+            top_damping: project(&basis.top_damping),
+            top_stiffness: project(&basis.top_stiffness),
+            top_mass: project(&top_mass),
+            bit_axial: project(&basis.bit_axial),
+            bit_torsion: project(&basis.bit_torsion),
+            x_inverse: x.transpose() * &basis.mass,
+            stiffness,
+            damping,
+            x,
+        }
+    }
+
+    /// Number of modes.
+    pub fn len(&self) -> usize {
+        self.stiffness.len()
+    }
+
+    /// Whether there are no modes.
+    pub fn is_empty(&self) -> bool {
+        self.stiffness.is_empty()
+    }
+
+    /// Decoupled coordinates of reduced coordinates q: η = X⁻¹ q.
+    pub fn from_reduced(&self, q: &[f64]) -> Vec<f64> {
+        (&self.x_inverse * DVector::from_column_slice(q))
+            .iter()
+            .copied()
+            .collect()
+    }
+}

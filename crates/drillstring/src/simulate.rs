@@ -266,20 +266,115 @@ mod tests {
         (sim, s)
     }
 
+    fn at(sim: &Simulation, t: f64) -> Observation {
+        *sim.observations
+            .iter()
+            .find(|o| (o.time - t).abs() < 1e-9)
+            .unwrap()
+    }
+
     #[test]
     fn stick_slip_at_100_kn_matches_section_3_6_3() {
         let (sim, s) = run_case("");
-        eprintln!("{s:?} {:?}", sim.stats);
         assert!((s.stick_slip_severity_pct - 112.0).abs() <= 2.0, "{s:?}");
         assert!((s.dominant_frequency_hz - 0.17).abs() <= 0.01, "{s:?}");
         assert!(!s.bit_reversed_axially, "{s:?}");
+        // The bit drills: mean rate of penetration a little below the 15 m/h start.
+        assert!(
+            s.rate_of_penetration_m_per_h > 5.0 && s.rate_of_penetration_m_per_h < 15.0,
+            "{s:?}"
+        );
+        // Output every 10 ms from 0 to 250 s.
+        assert_eq!(sim.observations.len(), 25_001);
     }
 
     #[test]
     fn no_stick_slip_at_65_kn() {
-        let (_, s) = run_case("[operation]\nweight_on_bit = \"65 kN\"");
-        eprintln!("{s:?}");
+        let (sim, s) = run_case("[operation]\nweight_on_bit = \"65 kN\"");
         assert!(s.stick_slip_severity_pct < 1.0, "{s:?}");
         assert!((s.dominant_frequency_hz - 0.19).abs() <= 0.01, "{s:?}");
+        // Steady drilling: the bit turns at Ω and the top torque balances the bit torque plus
+        // the Rayleigh drag α·I_total·Ω on the rigid rotation (SPEC §4 item 5).
+        let last = sim.observations.last().unwrap();
+        assert!((last.bit_speed / last.top_speed - 1.0).abs() < 1e-3);
+        let case = Case::from_toml("[operation]\nweight_on_bit = \"65 kN\"").unwrap();
+        let fe = crate::fe::FeModel::new(&case);
+        let polar_inertia: f64 = fe
+            .elements
+            .iter()
+            .map(|e| e.density * e.polar_moment * e.length)
+            .sum();
+        let drag = case.damping.alpha * polar_inertia * case.operation.top_speed;
+        assert!(
+            (last.top_torque - last.torque_on_bit - drag).abs() < 0.01 * last.top_torque,
+            "{last:?}, drag {drag}"
+        );
+    }
+
+    #[test]
+    fn onset_of_stick_slip_lies_between_68_and_71_kn() {
+        let (_, s68) = run_case("[operation]\nweight_on_bit = \"68 kN\"");
+        let (_, s71) = run_case("[operation]\nweight_on_bit = \"71 kN\"");
+        assert!(s68.stick_slip_severity_pct < 5.0, "{s68:?}");
+        assert!(s71.stick_slip_severity_pct > 10.0, "{s71:?}");
+    }
+
+    #[test]
+    fn full_and_reduced_models_agree_and_geometric_stiffness_is_negligible() {
+        let (_, reduced) = run_case("");
+        let (_, full) = run_case("[model]\nkind = \"full\"");
+        let (_, nonlinear) = run_case("[model]\nkind = \"full\"\ngeometric_stiffness = true");
+        let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+        assert!(
+            rel(
+                full.stick_slip_severity_pct,
+                reduced.stick_slip_severity_pct
+            ) < 0.02,
+            "{full:?} vs {reduced:?}"
+        );
+        assert!(
+            rel(
+                nonlinear.stick_slip_severity_pct,
+                full.stick_slip_severity_pct
+            ) < 0.01,
+            "{nonlinear:?} vs {full:?}"
+        );
+        assert!((full.dominant_frequency_hz - reduced.dominant_frequency_hz).abs() < 0.01);
+    }
+
+    #[test]
+    fn tolerances_a_hundred_apart_agree_at_50_s() {
+        let (loose, _) = run_case(
+            "[simulation]\nduration = 60\nwindow = 10\nrelative_tolerance = 1e-5\nabsolute_tolerance = 1e-7",
+        );
+        let (tight, _) = run_case(
+            "[simulation]\nduration = 60\nwindow = 10\nrelative_tolerance = 1e-7\nabsolute_tolerance = 1e-9",
+        );
+        let (a, b) = (at(&loose, 50.0).bit_speed, at(&tight, 50.0).bit_speed);
+        assert!((a / b - 1.0).abs() < 1e-4, "{a} vs {b}");
+    }
+
+    #[test]
+    fn model_2_runs_with_the_bit_axially_locked() {
+        for wob in ["100 kN", "255 kN"] {
+            for kg in [false, true] {
+                let toml = format!(
+                    "[bit_rock]\nlaw = \"model-2\"\n[operation]\nweight_on_bit = \"{wob}\"\n[model]\nkind = \"full\"\ngeometric_stiffness = {kg}\n[simulation]\nduration = 40\nwindow = 20"
+                );
+                let (sim, s) = run_case(&toml);
+                assert!(
+                    sim.observations
+                        .iter()
+                        .all(|o| o.bit_axial_displacement == 0.0 && o.bit_axial_speed == 0.0)
+                );
+                assert!(s.stick_slip_severity_pct.is_finite(), "{wob}: {s:?}");
+                // The law has no axial force: the weight on bit stays W̄ob.
+                assert!(
+                    sim.observations
+                        .iter()
+                        .all(|o| o.weight_on_bit == sim.observations[0].weight_on_bit)
+                );
+            }
+        }
     }
 }

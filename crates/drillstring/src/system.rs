@@ -10,8 +10,8 @@
 use crate::bit_rock::{BitLoad, BitLoadJacobian, BitMotion, BitRockLaw};
 use crate::fe::{FeModel, torsion_dof};
 use crate::integrate::SecondOrderSystem;
-use crate::linalg::{BandLu, DenseLu, Singular};
-use crate::modal::{Constrained, ReducedBasis};
+use crate::linalg::{BandLu, Singular};
+use crate::modal::{Constrained, Decoupled, ReducedBasis};
 use nalgebra::DMatrix;
 
 /// Everything worth recording at one instant.
@@ -60,36 +60,32 @@ fn depth_of_cut(motion: &BitMotion, epsilon: f64) -> f64 {
 /// Regularization used for the reported depth of cut, rad/s (Tucker–Wang's ε).
 pub const DEPTH_OF_CUT_EPSILON: f64 = 2.0;
 
-/// The reduced-order model, Eq (3.42).
+/// The reduced-order model, Eq (3.42), integrated in its decoupled modal coordinates
+/// ([`Decoupled`]): the iteration matrix is diagonal plus the rank-2 bit terms and is solved by
+/// the Sherman–Morrison–Woodbury formula in O(n).
 #[derive(Debug)]
 pub struct ReducedSystem<'a, L: BitRockLaw + ?Sized> {
-    n: usize,
-    mass: Vec<f64>,
-    damping: Vec<f64>,
-    stiffness: Vec<f64>,
-    top_damping: Vec<f64>,
-    top_stiffness: Vec<f64>,
-    top_mass: Vec<f64>,
-    bit_axial: Vec<f64>,
-    bit_torsion: Vec<f64>,
+    model: Decoupled,
     top_self: (f64, f64),
     top_speed: f64,
     law: &'a L,
     cutting_factor: f64,
-    mass_lu: DenseLu,
-    lu: DenseLu,
-    jq: Vec<f64>,
+    factored: Woodbury,
     scratch: Vec<f64>,
 }
 
-fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
-    let mut out = Vec::with_capacity(m.len());
-    for i in 0..m.nrows() {
-        for j in 0..m.ncols() {
-            out.push(m[(i, j)]);
-        }
-    }
-    out
+/// S = diag(s) + b_u pᵀ + b_θ rᵀ, factored for repeated solves.
+#[derive(Debug, Clone, Default)]
+struct Woodbury {
+    inv_diag: Vec<f64>,
+    p: Vec<f64>,
+    r: Vec<f64>,
+    yu: Vec<f64>,
+    yt: Vec<f64>,
+    /// Inverse of the 2×2 capacitance I + [p r]ᵀ [y_u y_θ].
+    cap_inv: [[f64; 2]; 2],
+    /// ∂t/∂θ and ∂f/∂θ of the last factorization, for R_q products.
+    q_terms: (f64, f64),
 }
 
 impl<'a, L: BitRockLaw + ?Sized> ReducedSystem<'a, L> {
@@ -101,52 +97,41 @@ impl<'a, L: BitRockLaw + ?Sized> ReducedSystem<'a, L> {
         top_speed: f64,
         law: &'a L,
     ) -> Self {
-        let n = basis.len();
         let top = torsion_dof(0);
         let mass_column =
             nalgebra::DVector::from_iterator(c.len(), c.free.iter().map(|&r| fe.mass[(r, top)]));
-        let mut mass_lu = DenseLu::new(n);
-        mass_lu
-            .entries_mut()
-            .copy_from_slice(&row_major(&basis.mass));
-        // m = ΦᵀM̄Φ is positive definite for a basis of independent columns.
-        let factored = mass_lu.factor_inplace();
-        debug_assert!(factored.is_ok(), "singular reduced mass matrix");
+        let model = Decoupled::new(basis, &mass_column, fe.rayleigh.alpha, fe.rayleigh.beta);
+        let n = model.len();
         ReducedSystem {
-            n,
-            mass: row_major(&basis.mass),
-            damping: row_major(&basis.damping),
-            stiffness: row_major(&basis.stiffness),
-            top_damping: basis.top_damping.iter().copied().collect(),
-            top_stiffness: basis.top_stiffness.iter().copied().collect(),
-            top_mass: (basis.phi.transpose() * mass_column)
-                .iter()
-                .copied()
-                .collect(),
-            bit_axial: basis.bit_axial.iter().copied().collect(),
-            bit_torsion: basis.bit_torsion.iter().copied().collect(),
+            model,
             top_self: (fe.damping[(top, top)], fe.stiffness[(top, top)]),
             top_speed,
             law,
             cutting_factor: 1.0,
-            mass_lu,
-            lu: DenseLu::new(n),
-            jq: vec![0.0; n * n],
+            factored: Woodbury {
+                inv_diag: vec![0.0; n],
+                p: vec![0.0; n],
+                r: vec![0.0; n],
+                yu: vec![0.0; n],
+                yt: vec![0.0; n],
+                ..Woodbury::default()
+            },
             scratch: vec![0.0; n],
         }
+    }
+
+    /// The decoupled model being integrated.
+    pub fn decoupled(&self) -> &Decoupled {
+        &self.model
     }
 
     #[inline]
     fn motion(&self, q: &[f64], v: &[f64]) -> BitMotion {
         BitMotion {
-            axial_speed: dot(&self.bit_axial, v),
-            angular_speed: dot(&self.bit_torsion, v),
-            angle: dot(&self.bit_torsion, q),
+            axial_speed: dot(&self.model.bit_axial, v),
+            angular_speed: dot(&self.model.bit_torsion, v),
+            angle: dot(&self.model.bit_torsion, q),
         }
-    }
-
-    fn bit_axial_displacement(&self, q: &[f64]) -> f64 {
-        dot(&self.bit_axial, q)
     }
 }
 
@@ -157,86 +142,114 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 impl<L: BitRockLaw + ?Sized> SecondOrderSystem for ReducedSystem<'_, L> {
     fn dofs(&self) -> usize {
-        self.n
+        self.model.len()
     }
 
     fn mass_mul_inplace(&self, x: &[f64], out: &mut [f64]) {
-        let n = self.n;
-        for i in 0..n {
-            out[i] = dot(&self.mass[i * n..(i + 1) * n], x);
-        }
+        out.copy_from_slice(x);
     }
 
-    fn mass_solve_inplace(&self, x: &mut [f64]) {
-        self.mass_lu.solve_inplace(x);
-    }
+    fn mass_solve_inplace(&self, _x: &mut [f64]) {}
 
     fn force_inplace(&mut self, t: f64, q: &[f64], v: &[f64], out: &mut [f64]) {
-        let n = self.n;
         let load = self.law.load(&self.motion(q, v), self.cutting_factor);
+        let m = &self.model;
         let om = self.top_speed;
-        for i in 0..n {
-            let row = i * n..(i + 1) * n;
-            out[i] = -dot(&self.damping[row.clone()], v)
-                - dot(&self.stiffness[row], q)
-                - self.top_damping[i] * om
-                - self.top_stiffness[i] * om * t
-                - load.axial_force * self.bit_axial[i]
-                - load.torque * self.bit_torsion[i];
+        for i in 0..m.len() {
+            out[i] = -m.damping[i] * v[i]
+                - m.stiffness[i] * q[i]
+                - m.top_damping[i] * om
+                - m.top_stiffness[i] * om * t
+                - load.axial_force * m.bit_axial[i]
+                - load.torque * m.bit_torsion[i];
         }
     }
 
     fn force_time_derivative_inplace(&mut self, _t: f64, _q: &[f64], _v: &[f64], out: &mut [f64]) {
-        for i in 0..self.n {
-            out[i] = -self.top_stiffness[i] * self.top_speed;
+        for i in 0..self.model.len() {
+            out[i] = -self.model.top_stiffness[i] * self.top_speed;
         }
     }
 
     fn factor_inplace(&mut self, _t: f64, q: &[f64], v: &[f64], c: f64) -> Result<(), Singular> {
-        let n = self.n;
         let (_, j) = self
             .law
             .load_and_jacobian(&self.motion(q, v), self.cutting_factor);
-        let (bu, bt) = (&self.bit_axial, &self.bit_torsion);
-        let s = self.lu.entries_mut();
-        for r in 0..n {
-            // −R_v row: d + b_u (f_u b_u + f_w b_θ)ᵀ + b_θ (t_u b_u + t_w b_θ)ᵀ
-            // −R_q row: k + b_u f_θ b_θᵀ + b_θ t_θ b_θᵀ
-            for col in 0..n {
-                let rv = self.damping[r * n + col]
-                    + bu[r] * (j.force_axial_speed * bu[col] + j.force_angular_speed * bt[col])
-                    + bt[r] * (j.torque_axial_speed * bu[col] + j.torque_angular_speed * bt[col]);
-                let rq = self.stiffness[r * n + col]
-                    + (bu[r] * j.force_angle + bt[r] * j.torque_angle) * bt[col];
-                self.jq[r * n + col] = -rq;
-                s[r * n + col] = self.mass[r * n + col] + c * rv + c * c * rq;
-            }
+        let m = &self.model;
+        let w = &mut self.factored;
+        // S = M − c R_v − c² R_q = diag(1 + c d_i + c² λ_i) + b_u pᵀ + b_θ rᵀ.
+        let (pu, pt) = (
+            c * j.force_axial_speed,
+            c * j.force_angular_speed + c * c * j.force_angle,
+        );
+        let (ru, rt) = (
+            c * j.torque_axial_speed,
+            c * j.torque_angular_speed + c * c * j.torque_angle,
+        );
+        let mut cap = [[1.0, 0.0], [0.0, 1.0]];
+        for i in 0..m.len() {
+            let inv = 1.0 / (1.0 + c * m.damping[i] + c * c * m.stiffness[i]);
+            let (bu, bt) = (m.bit_axial[i], m.bit_torsion[i]);
+            w.inv_diag[i] = inv;
+            w.p[i] = pu * bu + pt * bt;
+            w.r[i] = ru * bu + rt * bt;
+            w.yu[i] = bu * inv;
+            w.yt[i] = bt * inv;
+            cap[0][0] += w.p[i] * w.yu[i];
+            cap[0][1] += w.p[i] * w.yt[i];
+            cap[1][0] += w.r[i] * w.yu[i];
+            cap[1][1] += w.r[i] * w.yt[i];
         }
-        self.lu.factor_inplace()
+        let det = cap[0][0] * cap[1][1] - cap[0][1] * cap[1][0];
+        if det == 0.0 || !det.is_finite() {
+            return Err(Singular { row: 0 });
+        }
+        w.cap_inv = [
+            [cap[1][1] / det, -cap[0][1] / det],
+            [-cap[1][0] / det, cap[0][0] / det],
+        ];
+        w.q_terms = (j.torque_angle, j.force_angle);
+        Ok(())
     }
 
     fn force_q_jacobian_mul_inplace(&self, x: &[f64], out: &mut [f64]) {
-        let n = self.n;
-        for i in 0..n {
-            out[i] = dot(&self.jq[i * n..(i + 1) * n], x);
+        let m = &self.model;
+        let (t_theta, f_theta) = self.factored.q_terms;
+        let theta = dot(&m.bit_torsion, x);
+        for i in 0..m.len() {
+            out[i] = -m.stiffness[i] * x[i]
+                - (m.bit_axial[i] * f_theta + m.bit_torsion[i] * t_theta) * theta;
         }
     }
 
     fn solve_inplace(&self, x: &mut [f64]) {
-        self.lu.solve_inplace(x);
+        let w = &self.factored;
+        let (mut g0, mut g1) = (0.0, 0.0);
+        for i in 0..x.len() {
+            x[i] *= w.inv_diag[i];
+            g0 += w.p[i] * x[i];
+            g1 += w.r[i] * x[i];
+        }
+        let h0 = w.cap_inv[0][0] * g0 + w.cap_inv[0][1] * g1;
+        let h1 = w.cap_inv[1][0] * g0 + w.cap_inv[1][1] * g1;
+        for i in 0..x.len() {
+            x[i] -= w.yu[i] * h0 + w.yt[i] * h1;
+        }
     }
 }
 
 impl<L: BitRockLaw + ?Sized> DrillString for ReducedSystem<'_, L> {
     fn initial_state(&self, initial_axial_speed: f64) -> (Vec<f64>, Vec<f64>) {
-        // φ_rt and φ_ra are the uniform rotation and translation with unit entries, so uniform
-        // speeds are exactly their first two coordinates.
-        let mut v = vec![0.0; self.n];
-        v[0] = self.top_speed;
-        if self.bit_axial.get(1).is_some_and(|&b| b == 1.0) && !self.law.axially_locked() {
-            v[1] = initial_axial_speed;
+        // In the reduced coordinates φ_rt and φ_ra are the uniform rotation and translation with
+        // unit entries, so uniform speeds are exactly their first two coordinates.
+        let n = self.model.len();
+        let mut qdot = vec![0.0; n];
+        qdot[0] = self.top_speed;
+        let axially_free = self.model.bit_axial.iter().any(|&b| b != 0.0);
+        if axially_free && !self.law.axially_locked() && n > 1 {
+            qdot[1] = initial_axial_speed;
         }
-        (vec![0.0; self.n], v)
+        (vec![0.0; n], self.model.from_reduced(&qdot))
     }
 
     fn observe(&mut self, t: f64, q: &[f64], v: &[f64]) -> Observation {
@@ -244,11 +257,11 @@ impl<L: BitRockLaw + ?Sized> DrillString for ReducedSystem<'_, L> {
         let load = self.law.load(&motion, self.cutting_factor);
         let mut acc = std::mem::take(&mut self.scratch);
         self.force_inplace(t, q, v, &mut acc);
-        self.mass_solve_inplace(&mut acc);
+        let m = &self.model;
         let om = self.top_speed;
-        let top_torque = dot(&self.top_mass, &acc)
-            + dot(&self.top_damping, v)
-            + dot(&self.top_stiffness, q)
+        let top_torque = dot(&m.top_mass, &acc)
+            + dot(&m.top_damping, v)
+            + dot(&m.top_stiffness, q)
             + self.top_self.0 * om
             + self.top_self.1 * om * t;
         self.scratch = acc;
@@ -258,7 +271,7 @@ impl<L: BitRockLaw + ?Sized> DrillString for ReducedSystem<'_, L> {
             motion,
             load,
             self.law,
-            self.bit_axial_displacement(q),
+            dot(&m.bit_axial, q),
             top_torque,
         )
     }
