@@ -10,6 +10,7 @@
 
 pub mod bit_rock;
 pub mod config;
+pub mod ensemble;
 pub mod fe;
 pub mod integrate;
 pub mod linalg;
@@ -19,6 +20,7 @@ pub mod rng;
 pub mod sde;
 pub mod simulate;
 pub mod stats;
+pub mod stochastic;
 pub mod system;
 pub mod test_models;
 pub mod units;

@@ -1,0 +1,567 @@
+//! Monte Carlo ensembles as three hooks (STYLE example 3): how to build and run sample i
+//! ([`MonteCarlo::run_sample`]), what to keep from it ([`SampleResult`]), how to reduce
+//! ([`EnsembleStatistics::new`]). Scheduling ([`run_samples`], rayon) never changes the numbers:
+//! sample i's noise is a pure function of (seed, i) and every reduction runs in sample order, so
+//! results are bit-identical for any thread count and any split of the sample range
+//! ([`merge`]).
+//!
+//! Protocol of Section 4.3.2 (SPEC §2): a deterministic warm-up (run once, shared by all
+//! samples) whose end state starts every sample; H starts from a pre-simulation at constant bit
+//! speed Ω so it is already stationary; then the stochastic run, over which the stick-slip
+//! severity of each sample is taken.
+
+use crate::bit_rock::{BitRockLaw, law_from_settings};
+use crate::config::{BitRockSettings, Case, ProcessSettings};
+use crate::integrate::{IntegrationError, Span, integrate};
+use crate::modal::Decoupled;
+use crate::process::{CoupledProcess, OrnsteinUhlenbeck, Process, ProcessError, presimulate};
+use crate::rng::NoiseStream;
+use crate::simulate::{Model, tolerances};
+use crate::stats::{self, Ecdf, Moments};
+use crate::stochastic::{SampleState, SchemeChoice, Stepper, StochasticDrillString, load_of};
+use crate::system::DrillString;
+use rayon::prelude::*;
+
+/// Stream ids inside a sample's counter space.
+const WIENER_STREAM: u32 = 0;
+const PRESIMULATION_STREAM: u32 = 1;
+
+/// Why an ensemble could not be set up.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EnsembleError {
+    /// The deterministic warm-up failed.
+    #[error("deterministic warm-up failed: {0}")]
+    Warmup(#[from] IntegrationError),
+    /// Bad process parameters.
+    #[error(transparent)]
+    Process(#[from] ProcessError),
+    /// The case's scheme name is unknown.
+    #[error("unknown SDE scheme \"{0}\"")]
+    Scheme(String),
+}
+
+/// How a sample ended.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum SampleStatus {
+    /// Ran to the end.
+    Completed,
+    /// Stopped early; excluded from the statistics and listed with its reason.
+    Failed {
+        /// Time of failure, s.
+        time: f64,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// Decimated signals of one sample, f32 to keep 1000 samples well inside memory.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trace {
+    /// Bit speed, rad/s.
+    pub bit_speed: Vec<f32>,
+    /// Bit axial speed, m/s.
+    pub bit_axial_speed: Vec<f32>,
+    /// Torque on bit, N m.
+    pub torque_on_bit: Vec<f32>,
+    /// Cutting coefficient A4, N rad.
+    pub cutting_coefficient: Vec<f32>,
+}
+
+/// What is kept of one sample.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampleResult {
+    /// Sample index i.
+    pub index: u64,
+    /// Completed or failed.
+    pub status: SampleStatus,
+    /// S_ss over the stochastic window, Eq (3.44), % (over the part run if failed).
+    pub stick_slip_severity_pct: f64,
+    /// Extreme bit speeds at full resolution, rad/s.
+    pub min_bit_speed: f64,
+    /// Largest bit speed, rad/s.
+    pub max_bit_speed: f64,
+    /// Smallest bit axial speed, m/s.
+    pub min_bit_axial_speed: f64,
+    /// ∫ θ̇_bit² dt over the window (the integrand of conv(n_s), Eq 4.32), rad²/s.
+    pub bit_speed_energy: f64,
+    /// Initial H from the pre-simulation.
+    pub initial_process_value: f64,
+    /// Decimated signals.
+    pub trace: Trace,
+}
+
+impl SampleResult {
+    /// Whether the sample completed.
+    pub fn completed(&self) -> bool {
+        self.status == SampleStatus::Completed
+    }
+}
+
+/// Which process drives A4.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AnyProcess {
+    /// Ornstein–Uhlenbeck.
+    Ou(OrnsteinUhlenbeck),
+    /// Coupled process.
+    Cp(CoupledProcess),
+}
+
+impl AnyProcess {
+    /// Builds the process of `settings`.
+    pub fn new(settings: &ProcessSettings) -> Result<AnyProcess, ProcessError> {
+        Ok(match *settings {
+            ProcessSettings::OrnsteinUhlenbeck { b1, b2 } => {
+                AnyProcess::Ou(OrnsteinUhlenbeck::new(b1, b2)?)
+            }
+            ProcessSettings::Coupled { nu1, nu2 } => AnyProcess::Cp(CoupledProcess::new(nu1, nu2)?),
+        })
+    }
+
+    /// The process as a trait object.
+    pub fn as_process(&self) -> &(dyn Process + Sync) {
+        match self {
+            AnyProcess::Ou(p) => p,
+            AnyProcess::Cp(p) => p,
+        }
+    }
+
+    /// "ou" or "cp".
+    pub fn key(&self) -> &'static str {
+        match self {
+            AnyProcess::Ou(_) => "ou",
+            AnyProcess::Cp(_) => "cp",
+        }
+    }
+}
+
+/// A Monte Carlo study: everything shared by the samples.
+#[derive(Debug)]
+pub struct MonteCarlo {
+    /// The case.
+    pub case: Case,
+    /// Decoupled reduced model.
+    pub model: Decoupled,
+    /// Bit–rock law at the case's W̄ob.
+    pub law: Box<dyn BitRockLaw>,
+    /// The process.
+    pub process: AnyProcess,
+    /// The scheme.
+    pub scheme: SchemeChoice,
+    /// a4m / a4.
+    pub cutting_ratio: f64,
+    /// Warm-up end time, s.
+    pub start_time: f64,
+    /// Warm-up end state [η, η̇].
+    pub start_state: Vec<f64>,
+    /// Deterministic continuation over the stochastic window (A4 ≡ a4m): bit speed at every
+    /// output time, rad/s.
+    pub deterministic_bit_speed: Vec<f64>,
+    /// S_ss of the deterministic continuation over the same window, %.
+    pub deterministic_severity_pct: f64,
+}
+
+impl MonteCarlo {
+    /// Runs the deterministic warm-up and continuation once for `process`.
+    pub fn new(case: &Case, process: &ProcessSettings) -> Result<MonteCarlo, EnsembleError> {
+        let process = AnyProcess::new(process)?;
+        let st = &case.stochastic;
+        let scheme = SchemeChoice::from_name(&st.scheme)
+            .ok_or_else(|| EnsembleError::Scheme(st.scheme.clone()))?;
+        let built = Model::new(case);
+        let mut system = built.reduced_system();
+        let model = system.decoupled().clone();
+        let (q0, v0) = system.initial_state(case.operation.initial_axial_speed);
+        let tol = tolerances(case);
+        let warm = integrate(
+            &mut system,
+            Span {
+                t0: 0.0,
+                t_end: st.warmup,
+                dt_out: st.warmup.max(1e-3),
+                q0: &q0,
+                v0: &v0,
+            },
+            &tol,
+            &mut |_, _, _| true,
+        )?;
+        let cutting_ratio = match case.bit_rock {
+            BitRockSettings::TuckerWang { a4, .. } if a4 != 0.0 => st.a4m / a4,
+            _ => 1.0,
+        };
+        system.set_cutting_factor(cutting_ratio);
+        let mut deterministic_bit_speed = Vec::new();
+        let model_ref = &model;
+        integrate(
+            &mut system,
+            Span {
+                t0: warm.time,
+                t_end: warm.time + st.duration,
+                dt_out: st.output_interval,
+                q0: &warm.q,
+                v0: &warm.v,
+            },
+            &tol,
+            &mut |_, _, v| {
+                deterministic_bit_speed.push(dot(&model_ref.bit_torsion, v));
+                true
+            },
+        )?;
+        let deterministic_severity_pct =
+            stats::stick_slip_severity(&deterministic_bit_speed, case.operation.top_speed);
+        let mut start_state = warm.q.clone();
+        start_state.extend_from_slice(&warm.v);
+        Ok(MonteCarlo {
+            case: case.clone(),
+            law: law_from_settings(&case.bit_rock, case.operation.weight_on_bit),
+            model,
+            process,
+            scheme,
+            cutting_ratio,
+            start_time: warm.time,
+            start_state,
+            deterministic_bit_speed,
+            deterministic_severity_pct,
+        })
+    }
+
+    /// The SDE of this study.
+    pub fn system(
+        &self,
+    ) -> StochasticDrillString<'_, dyn BitRockLaw + '_, dyn Process + Sync + '_> {
+        StochasticDrillString {
+            model: &self.model,
+            law: self.law.as_ref(),
+            process: self.process.as_process(),
+            cutting_ratio: self.cutting_ratio,
+            top_speed: self.case.operation.top_speed,
+        }
+    }
+
+    /// Steps per sample and steps between kept outputs.
+    pub fn steps(&self) -> (u64, u64) {
+        let st = &self.case.stochastic;
+        let total = (st.duration / st.dt).round() as u64;
+        let every = ((st.output_interval / st.dt).round() as u64).max(1);
+        (total, every)
+    }
+
+    /// Output times of the kept traces, s.
+    pub fn output_times(&self) -> Vec<f64> {
+        let (total, every) = self.steps();
+        let dt = self.case.stochastic.dt;
+        (0..=total / every)
+            .map(|k| self.start_time + (k * every) as f64 * dt)
+            .collect()
+    }
+
+    /// Builds and runs sample `index`: a pure function of (seed, index).
+    pub fn run_sample(&self, index: u64) -> SampleResult {
+        let st = &self.case.stochastic;
+        let sys = self.system();
+        let n = self.model.len();
+        let process = self.process.as_process();
+        let om = self.case.operation.top_speed;
+        let mut pre = NoiseStream::new(st.seed, index, PRESIMULATION_STREAM);
+        let h0 = presimulate(process, om, st.presimulation, st.dt, &mut pre).unwrap_or(0.0);
+        let mut x = self.start_state.clone();
+        x.push(h0);
+        let load = load_of(&sys, &x);
+        let mut state = SampleState {
+            time: self.start_time,
+            x,
+            load,
+        };
+        let mut stepper = Stepper::new(self.scheme, &sys, st.dt);
+        let mut noise = NoiseStream::new(st.seed, index, WIENER_STREAM);
+        let (total, every) = self.steps();
+        let capacity = (total / every + 1) as usize;
+        let mut trace = Trace {
+            bit_speed: Vec::with_capacity(capacity),
+            bit_axial_speed: Vec::with_capacity(capacity),
+            torque_on_bit: Vec::with_capacity(capacity),
+            cutting_coefficient: Vec::with_capacity(capacity),
+        };
+        let a4m = st.a4m;
+        let h = process.h();
+        let record = |state: &SampleState, trace: &mut Trace| {
+            let (w, u) = (
+                dot(&self.model.bit_torsion, &state.x[n..2 * n]),
+                dot(&self.model.bit_axial, &state.x[n..2 * n]),
+            );
+            let s = h + state.x[2 * n];
+            trace.bit_speed.push(w as f32);
+            trace.bit_axial_speed.push(u as f32);
+            trace.torque_on_bit.push(state.load.torque as f32);
+            trace.cutting_coefficient.push((a4m * s * s) as f32);
+        };
+        record(&state, &mut trace);
+        let w_start = dot(&self.model.bit_torsion, &state.x[n..2 * n]);
+        let (mut min_w, mut max_w) = (w_start, w_start);
+        let mut min_u = dot(&self.model.bit_axial, &state.x[n..2 * n]);
+        let mut energy = 0.0;
+        let mut status = SampleStatus::Completed;
+        for step in 1..=total {
+            let xi = noise.next_normal();
+            if let Err(e) = stepper.step(&sys, &mut state, xi) {
+                status = SampleStatus::Failed {
+                    time: state.time,
+                    reason: e.to_string(),
+                };
+                break;
+            }
+            let v = &state.x[n..2 * n];
+            let w = dot(&self.model.bit_torsion, v);
+            min_w = min_w.min(w);
+            max_w = max_w.max(w);
+            min_u = min_u.min(dot(&self.model.bit_axial, v));
+            energy += w * w * st.dt;
+            if step % every == 0 {
+                record(&state, &mut trace);
+            }
+        }
+        SampleResult {
+            index,
+            status,
+            stick_slip_severity_pct: (max_w - min_w) / (2.0 * om) * 100.0,
+            min_bit_speed: min_w,
+            max_bit_speed: max_w,
+            min_bit_axial_speed: min_u,
+            bit_speed_energy: energy,
+            initial_process_value: h0,
+            trace,
+        }
+    }
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Runs samples `range` in parallel (rayon's current pool), results in index order.
+/// `done()` is called after each sample (for progress bars).
+pub fn run_samples(
+    mc: &MonteCarlo,
+    range: std::ops::Range<u64>,
+    done: &(dyn Fn() + Sync),
+) -> Vec<SampleResult> {
+    range
+        .into_par_iter()
+        .map(|i| {
+            let r = mc.run_sample(i);
+            done();
+            r
+        })
+        .collect()
+}
+
+/// Combines partial ensembles (e.g. from several machines) into one, in sample order.
+/// Duplicate indices keep the first occurrence.
+pub fn merge(mut parts: Vec<Vec<SampleResult>>) -> Vec<SampleResult> {
+    let mut all: Vec<SampleResult> = parts.drain(..).flatten().collect();
+    all.sort_by_key(|s| s.index);
+    all.dedup_by_key(|s| s.index);
+    all
+}
+
+/// Mean, standard deviation and 95 % envelope of a signal at each output time.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Envelope {
+    /// Mean.
+    pub mean: Vec<f64>,
+    /// Standard deviation (n − 1).
+    pub std: Vec<f64>,
+    /// 2.5 % quantile.
+    pub q025: Vec<f64>,
+    /// 97.5 % quantile.
+    pub q975: Vec<f64>,
+}
+
+impl Envelope {
+    fn new(columns: &[&[f32]], len: usize) -> Envelope {
+        let mut env = Envelope::default();
+        let mut values = Vec::with_capacity(columns.len());
+        for k in 0..len {
+            values.clear();
+            values.extend(columns.iter().map(|c| f64::from(c[k])));
+            let m = Moments::from_slice(&values);
+            values.sort_by(f64::total_cmp);
+            env.mean.push(m.mean());
+            env.std.push(m.std());
+            env.q025.push(stats::quantile_sorted(&values, 0.025));
+            env.q975.push(stats::quantile_sorted(&values, 0.975));
+        }
+        env
+    }
+}
+
+/// Summary statistics of a scalar over the completed samples.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ScalarStatistics {
+    /// Number of values.
+    pub count: u64,
+    /// Mean.
+    pub mean: f64,
+    /// Standard deviation (n − 1).
+    pub std: f64,
+    /// Coefficient of variation, %.
+    pub cov_pct: f64,
+    /// Minimum.
+    pub min: f64,
+    /// Maximum.
+    pub max: f64,
+    /// Quantiles at 2.5, 25, 50, 75, 97.5 %.
+    pub quantiles: Vec<(f64, f64)>,
+}
+
+impl ScalarStatistics {
+    /// Statistics of `values` (in sample order).
+    pub fn new(values: &[f64]) -> ScalarStatistics {
+        let m = Moments::from_slice(values);
+        let mut sorted = values.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        ScalarStatistics {
+            count: m.count(),
+            mean: m.mean(),
+            std: m.std(),
+            cov_pct: m.cov_pct(),
+            min: m.min(),
+            max: m.max(),
+            quantiles: [0.025, 0.25, 0.5, 0.75, 0.975]
+                .iter()
+                .map(|&p| (p, stats::quantile_sorted(&sorted, p)))
+                .collect(),
+        }
+    }
+}
+
+/// A failed sample, listed with its index.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Failure {
+    /// Sample index.
+    pub index: u64,
+    /// Time of failure, s.
+    pub time: f64,
+    /// Why.
+    pub reason: String,
+}
+
+/// The reduction of an ensemble: computed from the completed samples in index order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnsembleStatistics {
+    /// Samples run.
+    pub samples: u64,
+    /// Failed samples (never part of the statistics below).
+    pub failures: Vec<Failure>,
+    /// S_ss per completed sample, %.
+    pub severity: ScalarStatistics,
+    /// ECDF of S_ss.
+    pub severity_ecdf: Ecdf,
+    /// conv(n_s) of Eq (4.32) for n_s = 1 … completed samples, rad²/s.
+    pub convergence: Vec<f64>,
+    /// Output times, s.
+    pub time: Vec<f64>,
+    /// Bit speed envelope, rad/s.
+    pub bit_speed: Envelope,
+    /// Bit axial speed envelope, m/s.
+    pub bit_axial_speed: Envelope,
+    /// Torque-on-bit envelope, N m.
+    pub torque_on_bit: Envelope,
+    /// A4 envelope, N rad.
+    pub cutting_coefficient: Envelope,
+    /// Frequencies of the spectra, Hz.
+    pub psd_frequency_hz: Vec<f64>,
+    /// Mean and 95 % envelope of the bit-speed PSD, (rad/s)²/Hz.
+    pub bit_speed_psd: Envelope,
+    /// Mean and 95 % envelope of the bit axial-speed PSD, (m/s)²/Hz.
+    pub bit_axial_speed_psd: Envelope,
+    /// Whether any completed sample had a negative bit axial speed.
+    pub any_axial_reversal: bool,
+}
+
+impl EnsembleStatistics {
+    /// Reduces samples (any order; sorted here) with output times `time`.
+    pub fn new(samples: &[SampleResult], time: &[f64]) -> EnsembleStatistics {
+        let mut sorted: Vec<&SampleResult> = samples.iter().collect();
+        sorted.sort_by_key(|s| s.index);
+        let completed: Vec<&SampleResult> =
+            sorted.iter().copied().filter(|s| s.completed()).collect();
+        let failures = sorted
+            .iter()
+            .filter_map(|s| match &s.status {
+                SampleStatus::Failed { time, reason } => Some(Failure {
+                    index: s.index,
+                    time: *time,
+                    reason: reason.clone(),
+                }),
+                SampleStatus::Completed => None,
+            })
+            .collect();
+        let severity: Vec<f64> = completed
+            .iter()
+            .map(|s| s.stick_slip_severity_pct)
+            .collect();
+        let mut convergence = Vec::with_capacity(completed.len());
+        let mut sum = 0.0;
+        for (k, s) in completed.iter().enumerate() {
+            sum += s.bit_speed_energy;
+            convergence.push(sum / (k + 1) as f64);
+        }
+        let len = completed
+            .iter()
+            .map(|s| s.trace.bit_speed.len())
+            .min()
+            .unwrap_or(0)
+            .min(time.len());
+        let column = |f: fn(&Trace) -> &Vec<f32>| {
+            completed
+                .iter()
+                .map(|s| f(&s.trace).as_slice())
+                .collect::<Vec<&[f32]>>()
+        };
+        let fs = if time.len() > 1 {
+            1.0 / (time[1] - time[0])
+        } else {
+            1.0
+        };
+        let segment = crate::simulate::spectral_segment(len, fs);
+        let spectra = |f: fn(&Trace) -> &Vec<f32>| {
+            let psds: Vec<stats::Psd> = completed
+                .par_iter()
+                .map(|s| {
+                    let x: Vec<f64> = f(&s.trace)[..len].iter().map(|&v| f64::from(v)).collect();
+                    stats::welch_psd(&x, fs, segment)
+                })
+                .collect();
+            let freq = psds
+                .first()
+                .map(|p| p.frequency_hz.clone())
+                .unwrap_or_default();
+            let cols: Vec<Vec<f32>> = psds
+                .iter()
+                .map(|p| p.power.iter().map(|&v| v as f32).collect())
+                .collect();
+            let refs: Vec<&[f32]> = cols.iter().map(|c| c.as_slice()).collect();
+            (freq.clone(), Envelope::new(&refs, freq.len()))
+        };
+        let (psd_frequency_hz, bit_speed_psd) = spectra(|t| &t.bit_speed);
+        let (_, bit_axial_speed_psd) = spectra(|t| &t.bit_axial_speed);
+        EnsembleStatistics {
+            samples: sorted.len() as u64,
+            failures,
+            severity_ecdf: Ecdf::new(&severity),
+            severity: ScalarStatistics::new(&severity),
+            convergence,
+            time: time[..len].to_vec(),
+            bit_speed: Envelope::new(&column(|t| &t.bit_speed), len),
+            bit_axial_speed: Envelope::new(&column(|t| &t.bit_axial_speed), len),
+            torque_on_bit: Envelope::new(&column(|t| &t.torque_on_bit), len),
+            cutting_coefficient: Envelope::new(&column(|t| &t.cutting_coefficient), len),
+            psd_frequency_hz,
+            bit_speed_psd,
+            bit_axial_speed_psd,
+            any_axial_reversal: completed.iter().any(|s| s.min_bit_axial_speed < 0.0),
+        }
+    }
+}
