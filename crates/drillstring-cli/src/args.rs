@@ -49,6 +49,16 @@ pub enum Command {
         after_help = "Examples:\n  drillstring simulate --wob 100kN --out sim100\n  drillstring simulate --wob 65 --rpm 95.5 --json\n  drillstring simulate --model full --nonlinear --duration 100"
     )]
     Simulate(SimulateArgs),
+    /// Monte Carlo ensembles with a stochastic cutting coefficient (Section 4.3).
+    #[command(
+        after_help = "Examples:\n  drillstring mc --samples 200 --out mc100\n  drillstring mc --process cp --wob 68 --samples 1000 --seed 7\n  drillstring mc --scheme modified-heun --json"
+    )]
+    Mc(crate::commands::mc::McArgs),
+    /// The SDE checks of Appendix B and the step-size convergence of the schemes.
+    #[command(
+        after_help = "Examples:\n  drillstring verify\n  drillstring verify --json --out verification/"
+    )]
+    Verify(crate::commands::verify::VerifyArgs),
 }
 
 /// Flags shared by every command that reads a case.

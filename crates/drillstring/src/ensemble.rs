@@ -234,6 +234,7 @@ impl MonteCarlo {
             law: self.law.as_ref(),
             process: self.process.as_process(),
             cutting_ratio: self.cutting_ratio,
+            offset: self.process.as_process().h(),
             top_speed: self.case.operation.top_speed,
         }
     }
@@ -258,6 +259,21 @@ impl MonteCarlo {
     /// Builds and runs sample `index`: a pure function of (seed, index).
     pub fn run_sample(&self, index: u64) -> SampleResult {
         let st = &self.case.stochastic;
+        self.run_sample_with(index, self.scheme, st.dt, st.duration, 1)
+    }
+
+    /// Runs sample `index` with another scheme, step or duration. Each step's Wiener increment
+    /// is the sum of `refinement` increments of the finer step dt/`refinement`, so runs at
+    /// dt = Δ·k with refinement k all follow one Brownian path (for convergence studies).
+    pub fn run_sample_with(
+        &self,
+        index: u64,
+        scheme: SchemeChoice,
+        dt: f64,
+        duration: f64,
+        refinement: u32,
+    ) -> SampleResult {
+        let st = &self.case.stochastic;
         let sys = self.system();
         let n = self.model.len();
         let process = self.process.as_process();
@@ -272,9 +288,12 @@ impl MonteCarlo {
             x,
             load,
         };
-        let mut stepper = Stepper::new(self.scheme, &sys, st.dt);
+        let mut stepper = Stepper::new(scheme, &sys, dt);
         let mut noise = NoiseStream::new(st.seed, index, WIENER_STREAM);
-        let (total, every) = self.steps();
+        let total = (duration / dt).round() as u64;
+        let every = ((st.output_interval / dt).round() as u64).max(1);
+        let refinement = refinement.max(1);
+        let normalization = 1.0 / f64::from(refinement).sqrt();
         let capacity = (total / every + 1) as usize;
         let mut trace = Trace {
             bit_speed: Vec::with_capacity(capacity),
@@ -302,7 +321,11 @@ impl MonteCarlo {
         let mut energy = 0.0;
         let mut status = SampleStatus::Completed;
         for step in 1..=total {
-            let xi = noise.next_normal();
+            let xi = if refinement == 1 {
+                noise.next_normal()
+            } else {
+                (0..refinement).map(|_| noise.next_normal()).sum::<f64>() * normalization
+            };
             if let Err(e) = stepper.step(&sys, &mut state, xi) {
                 status = SampleStatus::Failed {
                     time: state.time,
@@ -315,7 +338,7 @@ impl MonteCarlo {
             min_w = min_w.min(w);
             max_w = max_w.max(w);
             min_u = min_u.min(dot(&self.model.bit_axial, v));
-            energy += w * w * st.dt;
+            energy += w * w * dt;
             if step % every == 0 {
                 record(&state, &mut trace);
             }
@@ -332,6 +355,64 @@ impl MonteCarlo {
             trace,
         }
     }
+}
+
+/// One row of a step-size convergence study.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ConvergenceRow {
+    /// Scheme name.
+    pub scheme: &'static str,
+    /// Step Δ, s.
+    pub dt: f64,
+    /// Mean S_ss of the completed samples, %.
+    pub mean_severity_pct: f64,
+    /// Mean |S_ss − S_ss(reference)| per sample against the reference run, percentage points.
+    pub mean_abs_difference_pct: f64,
+    /// Failed samples.
+    pub failed: u64,
+}
+
+/// Step-size convergence of `schemes` on this study, at steps `finest_dt · k` for each `k` of
+/// `factors`: every run of a sample follows the same Brownian path, sampled at `finest_dt`. The
+/// reference is the first scheme at `finest_dt`.
+pub fn step_convergence(
+    mc: &MonteCarlo,
+    schemes: &[SchemeChoice],
+    finest_dt: f64,
+    factors: &[u32],
+    samples: u64,
+    duration: f64,
+) -> Vec<ConvergenceRow> {
+    let run = |scheme: SchemeChoice, k: u32| -> Vec<SampleResult> {
+        (0..samples)
+            .into_par_iter()
+            .map(|i| mc.run_sample_with(i, scheme, finest_dt * f64::from(k), duration, k))
+            .collect()
+    };
+    let reference = schemes.first().map(|&s| run(s, 1)).unwrap_or_default();
+    let mut rows = Vec::new();
+    for &scheme in schemes {
+        for &k in factors {
+            let results = run(scheme, k);
+            let pairs: Vec<(f64, f64)> = results
+                .iter()
+                .zip(&reference)
+                .filter(|(a, b)| a.completed() && b.completed())
+                .map(|(a, b)| (a.stick_slip_severity_pct, b.stick_slip_severity_pct))
+                .collect();
+            // NaN (null in JSON) when every sample failed.
+            let count = pairs.len() as f64;
+            rows.push(ConvergenceRow {
+                scheme: scheme.info().name,
+                dt: finest_dt * f64::from(k),
+                mean_severity_pct: pairs.iter().map(|p| p.0).sum::<f64>() / count,
+                mean_abs_difference_pct: pairs.iter().map(|p| (p.0 - p.1).abs()).sum::<f64>()
+                    / count,
+                failed: results.iter().filter(|r| !r.completed()).count() as u64,
+            });
+        }
+    }
+    rows
 }
 
 #[inline]
@@ -411,8 +492,23 @@ pub struct ScalarStatistics {
     pub min: f64,
     /// Maximum.
     pub max: f64,
-    /// Quantiles at 2.5, 25, 50, 75, 97.5 %.
-    pub quantiles: Vec<(f64, f64)>,
+    /// Quantiles.
+    pub quantiles: Quantiles,
+}
+
+/// Quantiles (R-7, numpy's default) of a sample.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Quantiles {
+    /// 2.5 %.
+    pub q025: f64,
+    /// 25 %.
+    pub q250: f64,
+    /// 50 % (median).
+    pub q500: f64,
+    /// 75 %.
+    pub q750: f64,
+    /// 97.5 %.
+    pub q975: f64,
 }
 
 impl ScalarStatistics {
@@ -428,10 +524,13 @@ impl ScalarStatistics {
             cov_pct: m.cov_pct(),
             min: m.min(),
             max: m.max(),
-            quantiles: [0.025, 0.25, 0.5, 0.75, 0.975]
-                .iter()
-                .map(|&p| (p, stats::quantile_sorted(&sorted, p)))
-                .collect(),
+            quantiles: Quantiles {
+                q025: stats::quantile_sorted(&sorted, 0.025),
+                q250: stats::quantile_sorted(&sorted, 0.25),
+                q500: stats::quantile_sorted(&sorted, 0.5),
+                q750: stats::quantile_sorted(&sorted, 0.75),
+                q975: stats::quantile_sorted(&sorted, 0.975),
+            },
         }
     }
 }
@@ -563,5 +662,169 @@ impl EnsembleStatistics {
             bit_axial_speed_psd,
             any_axial_reversal: completed.iter().any(|s| s.min_bit_axial_speed < 0.0),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn study(toml: &str, process: &str) -> MonteCarlo {
+        let case = Case::from_toml(toml).unwrap();
+        let settings = if process == "cp" {
+            case.stochastic.cp
+        } else {
+            case.stochastic.ou
+        };
+        MonteCarlo::new(&case, &settings).unwrap()
+    }
+
+    fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(f)
+    }
+
+    #[test]
+    fn results_do_not_depend_on_thread_count_or_split() {
+        let mc = study("[stochastic]\nduration = 20\nwarmup = 50", "cp");
+        let one = in_pool(1, || run_samples(&mc, 0..6, &|| {}));
+        let two = in_pool(2, || run_samples(&mc, 0..6, &|| {}));
+        assert_eq!(one, two);
+        let split = merge(vec![
+            run_samples(&mc, 3..6, &|| {}),
+            run_samples(&mc, 0..3, &|| {}),
+        ]);
+        assert_eq!(one, split);
+        let time = mc.output_times();
+        assert_eq!(
+            EnsembleStatistics::new(&one, &time),
+            EnsembleStatistics::new(&split, &time)
+        );
+        // Different samples see different noise.
+        assert_ne!(
+            one[0].stick_slip_severity_pct,
+            one[1].stick_slip_severity_pct
+        );
+    }
+
+    #[test]
+    fn stochastic_stick_slip_at_100_kn_matches_section_4_3_2() {
+        let ou = study("", "ou");
+        let cp = study("", "cp");
+        let n = 24;
+        let (ou_s, cp_s) = (
+            run_samples(&ou, 0..n, &|| {}),
+            run_samples(&cp, 0..n, &|| {}),
+        );
+        let (a, b) = (
+            EnsembleStatistics::new(&ou_s, &ou.output_times()),
+            EnsembleStatistics::new(&cp_s, &cp.output_times()),
+        );
+        assert!(
+            a.failures.is_empty() && b.failures.is_empty(),
+            "{:?} {:?}",
+            a.failures,
+            b.failures
+        );
+        assert!(
+            (121.0..=130.0).contains(&a.severity.mean),
+            "OU {:?}",
+            a.severity
+        );
+        assert!(
+            (123.0..=132.0).contains(&b.severity.mean),
+            "CP {:?}",
+            b.severity
+        );
+        assert!(b.severity.mean > a.severity.mean);
+        for s in [&a.severity, &b.severity] {
+            assert!((1.5..=3.5).contains(&s.cov_pct), "{s:?}");
+            assert!(
+                s.min > ou.deterministic_severity_pct,
+                "{s:?} vs {}",
+                ou.deterministic_severity_pct
+            );
+        }
+        assert!((ou.deterministic_severity_pct - 112.0).abs() < 2.0);
+        assert!(!a.any_axial_reversal && !b.any_axial_reversal);
+        // E[A4] = a4m along the run (Eq 4.3): the time-averaged ensemble mean of A4.
+        let mean_a4 = a.cutting_coefficient.mean.iter().sum::<f64>()
+            / a.cutting_coefficient.mean.len() as f64;
+        assert!((mean_a4 / 9.537e6 - 1.0).abs() < 0.01, "{mean_a4}");
+    }
+
+    #[test]
+    fn uncertainty_triggers_stick_slip_at_68_kn() {
+        let toml = "[operation]\nweight_on_bit = \"68 kN\"";
+        let (ou, cp) = (study(toml, "ou"), study(toml, "cp"));
+        let n = 24;
+        let a = EnsembleStatistics::new(&run_samples(&ou, 0..n, &|| {}), &ou.output_times());
+        let b = EnsembleStatistics::new(&run_samples(&cp, 0..n, &|| {}), &cp.output_times());
+        assert!(ou.deterministic_severity_pct < 5.0);
+        for s in [&a.severity, &b.severity] {
+            assert!(s.mean >= 30.0, "{s:?}");
+            assert!((10.0..=22.0).contains(&s.cov_pct), "{s:?}");
+        }
+        assert!(
+            (a.severity.mean - b.severity.mean).abs() < 3.0,
+            "{:?} vs {:?}",
+            a.severity,
+            b.severity
+        );
+    }
+
+    #[test]
+    fn modified_heun_loses_samples_and_reports_them_by_index() {
+        let mut mc = study("", "ou");
+        mc.scheme = SchemeChoice::ModifiedHeun;
+        let samples = run_samples(&mc, 16..24, &|| {});
+        let stats = EnsembleStatistics::new(&samples, &mc.output_times());
+        // Sample 19 of seed 1 drives explicit Heun unstable when the bit nearly sticks.
+        assert!(
+            stats.failures.iter().any(|f| f.index == 19),
+            "{:?}",
+            stats.failures
+        );
+        assert_eq!(
+            stats.severity.count as usize + stats.failures.len(),
+            samples.len()
+        );
+        assert!(
+            stats.severity.mean.is_finite() && stats.bit_speed.mean.iter().all(|v| v.is_finite())
+        );
+        // The default scheme runs the same sample to the end.
+        mc.scheme = SchemeChoice::ExponentialImplicit;
+        assert!(mc.run_sample(19).completed());
+    }
+
+    #[test]
+    fn default_scheme_converges_to_modified_heun_as_the_step_shrinks() {
+        let mc = study("[stochastic]\nduration = 30", "ou");
+        let rows = step_convergence(
+            &mc,
+            &[
+                SchemeChoice::ModifiedHeun,
+                SchemeChoice::ExponentialImplicit,
+            ],
+            1.25e-4,
+            &[16, 8, 4, 2, 1],
+            4,
+            30.0,
+        );
+        let exp: Vec<&ConvergenceRow> = rows
+            .iter()
+            .filter(|r| r.scheme == "exponential-implicit")
+            .collect();
+        assert!(exp.iter().all(|r| r.failed == 0));
+        // Per-sample S_ss approaches the Heun reference on the same Brownian path.
+        let errors: Vec<f64> = exp.iter().map(|r| r.mean_abs_difference_pct).collect();
+        assert!(errors[4] < 0.2 * errors[0], "{rows:?}");
+        assert!(errors[4] < 0.5, "{rows:?}");
+        let slope =
+            crate::verify::log_log_slope(&exp.iter().map(|r| r.dt).collect::<Vec<f64>>(), &errors);
+        assert!(slope > 0.7, "slope {slope}: {rows:?}");
     }
 }

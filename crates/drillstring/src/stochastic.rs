@@ -36,6 +36,8 @@ pub struct StochasticDrillString<'a, L: BitRockLaw + ?Sized, P: Process + ?Sized
     pub process: &'a P,
     /// a4m divided by the law's own cutting coefficient (1 when a4 = a4m).
     pub cutting_ratio: f64,
+    /// The offset h of Eq (4.2), `process.h()`.
+    pub offset: f64,
     /// Top speed Ω, rad/s.
     pub top_speed: f64,
 }
@@ -49,7 +51,7 @@ impl<L: BitRockLaw + ?Sized, P: Process + ?Sized> StochasticDrillString<'_, L, P
     /// The factor multiplying the law's cutting coefficient: A4/a4 = (a4m/a4)(h + H)².
     #[inline]
     pub fn cutting_factor(&self, h_value: f64) -> f64 {
-        let s = self.process.h() + h_value;
+        let s = self.offset + h_value;
         self.cutting_ratio * s * s
     }
 
@@ -287,7 +289,8 @@ impl Stepper {
         }
         let n = sys.modes();
         let w = dot(&sys.model.bit_torsion, &state.x[n..2 * n]);
-        if !(w.abs() <= MAX_BIT_SPEED) || !state.x.iter().all(|v| v.is_finite()) {
+        let within = w.abs() <= MAX_BIT_SPEED;
+        if !within || !state.x.iter().all(|v| v.is_finite()) {
             return Err(StepFailure::Diverged { bit_speed: w });
         }
         Ok(())
@@ -409,7 +412,7 @@ impl ExponentialCoefficients {
         let start = apply(&state.load);
         let mut s = [pred[0] - start[0], pred[1] - start[1], pred[2] - start[2]];
         let scale = [1e-3 + s[0].abs(), 1.0 + s[1].abs(), 1.0 + s[2].abs()];
-        let mut converged = false;
+        let mut converged = None;
         for _ in 0..MAX_NEWTON_ITERATIONS {
             let motion = BitMotion {
                 axial_speed: s[0],
@@ -438,26 +441,22 @@ impl ExponentialCoefficients {
             let Some(delta) = solve3(&jac, &r) else {
                 return Err(StepFailure::NoConvergence);
             };
+            // Converged when the next correction is below tolerance: keep the iterate whose load
+            // was just evaluated, so motion and load stay a consistent pair.
+            if (0..3).all(|k| delta[k].abs() <= NEWTON_TOLERANCE * scale[k]) {
+                converged = Some(l);
+                break;
+            }
             for k in 0..3 {
                 s[k] -= delta[k];
             }
-            if (0..3).all(|k| delta[k].abs() <= NEWTON_TOLERANCE * scale[k]) {
-                converged = true;
-                break;
-            }
         }
-        if !converged {
+        let Some(load) = converged else {
             return Err(StepFailure::NoConvergence);
-        }
+        };
         if s.iter().any(|v| v.is_nan()) {
             return Err(StepFailure::Diverged { bit_speed: s[1] });
         }
-        let motion = BitMotion {
-            axial_speed: s[0],
-            angular_speed: s[1],
-            angle: s[2],
-        };
-        let load = sys.law.load(&motion, cutting);
         for i in 0..n {
             let gi = -load.axial_force * m.bit_axial[i] - load.torque * m.bit_torsion[i];
             eta[i] += self.gamma_hold[i][0] * gi;

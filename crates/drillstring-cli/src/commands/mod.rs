@@ -1,8 +1,10 @@
 //! One module per subcommand; each turns parsed flags into a library call and writes results.
 
 mod config;
+pub mod mc;
 mod modes;
 mod simulate;
+pub mod verify;
 
 use crate::args::{Cli, Command};
 use anyhow::Result;
@@ -14,5 +16,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Config(args) => config::run(&args),
         Command::Modes(args) => modes::run(&args),
         Command::Simulate(args) => simulate::run(&args),
+        Command::Mc(args) => mc::run(&args),
+        Command::Verify(args) => verify::run(&args),
     }
 }
