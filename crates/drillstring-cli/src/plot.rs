@@ -837,7 +837,7 @@ fn draw_figure<DB: DrawingBackend>(
         x_range.0,
         x_range.1,
         log_x,
-        (plot_w / px.i(200.0)).clamp(4, 8) as usize,
+        (plot_w / px.i(160.0)).clamp(4, 8) as usize,
     );
 
     let y_axes = fig
@@ -1006,7 +1006,7 @@ fn draw_panel<DB: DrawingBackend>(
         }
     }
 
-    draw_reference_lines(root, panel, x_axis, y_axis, &rect, &to_px, px)?;
+    let labels = draw_reference_lines(root, panel, x_axis, y_axis, &rect, &to_px, px)?;
 
     for (i, series) in panel.series.iter().enumerate() {
         let c = color(series.color.unwrap_or(i));
@@ -1042,6 +1042,7 @@ fn draw_panel<DB: DrawingBackend>(
         BLACK.stroke_width(px.u(1.0)),
     ))
     .map_err(drawing_error)?;
+    draw_reference_labels(root, &labels, (xs.clone(), ys.clone()), &mut occupied, px)?;
     if legend.len() > 1 {
         draw_legend(root, &legend, (xs, ys), &occupied, px)?;
     }
@@ -1073,12 +1074,84 @@ fn draw_path<DB: DrawingBackend>(
     px: Px,
 ) -> Result<()> {
     let shape = c.stroke_width(stroke);
+    let pixels = thin_path(pixels, f64::from(stroke) / 2.0);
     if style == Style::Dashed {
-        root.draw(&DashedPathElement::new(pixels, px.u(7.0), px.u(4.5), shape))
-    } else {
-        root.draw(&PathElement::new(pixels, shape))
+        return root
+            .draw(&DashedPathElement::new(pixels, px.u(7.0), px.u(4.5), shape))
+            .map_err(drawing_error);
     }
-    .map_err(drawing_error)
+    let (pieces, joints) = stroke_pieces(&pixels);
+    for piece in pieces {
+        root.draw(&PathElement::new(piece, shape))
+            .map_err(drawing_error)?;
+    }
+    // Round joins where the pieces meet, so a hairpin keeps its tip.
+    let radius = (stroke / 2).max(1);
+    for joint in joints {
+        root.draw(&Circle::new(joint, radius, c.filled()))
+            .map_err(drawing_error)?;
+    }
+    Ok(())
+}
+
+/// A point in device pixels.
+type PixelPoint = (i32, i32);
+
+/// Most points in one stroked piece of a line; see [`stroke_pieces`].
+const MAX_PIECE_POINTS: usize = 48;
+
+/// Splits a pixel path into pieces that plotters can stroke without holes, and returns the
+/// points where they meet.
+///
+/// Plotters strokes a wide path by offsetting the whole path into one polygon and filling it
+/// even–odd, so wherever the line crosses or retraces itself (the loops of a phase portrait,
+/// the up and down strokes of a spike) the overlap is left blank. Short pieces, split also at
+/// every turn sharper than a right angle, cannot overlap themselves.
+fn stroke_pieces(pixels: &[PixelPoint]) -> (Vec<Vec<PixelPoint>>, Vec<PixelPoint>) {
+    let mut pieces = Vec::new();
+    let mut joints = Vec::new();
+    let mut current: Vec<PixelPoint> = Vec::new();
+    for (i, &p) in pixels.iter().enumerate() {
+        current.push(p);
+        let Some(&next) = pixels.get(i + 1) else {
+            break;
+        };
+        let hairpin = i > 0 && {
+            let prev = pixels[i - 1];
+            let (ax, ay) = (p.0 - prev.0, p.1 - prev.1);
+            let (bx, by) = (next.0 - p.0, next.1 - p.1);
+            i64::from(ax) * i64::from(bx) + i64::from(ay) * i64::from(by) < 0
+        };
+        if current.len() > 1 && (hairpin || current.len() >= MAX_PIECE_POINTS) {
+            pieces.push(std::mem::replace(&mut current, vec![p]));
+            joints.push(p);
+        }
+    }
+    if current.len() > 1 {
+        pieces.push(current);
+    }
+    (pieces, joints)
+}
+
+/// Drops the points of a pixel path closer than `min_step` px to the last point kept (the ends
+/// are kept): dense data carry detail no pixel can show, swell the SVG, and give segments of a
+/// pixel or less whose direction is rounding noise, which [`stroke_pieces`] would take for
+/// sharp turns.
+fn thin_path(pixels: Vec<(i32, i32)>, min_step: f64) -> Vec<(i32, i32)> {
+    let Some((&last, rest)) = pixels.split_last() else {
+        return pixels;
+    };
+    let mut out: Vec<(i32, i32)> = Vec::with_capacity(pixels.len());
+    for &p in rest {
+        let far = out
+            .last()
+            .is_none_or(|q| f64::from(p.0 - q.0).hypot(f64::from(p.1 - q.1)) >= min_step);
+        if far {
+            out.push(p);
+        }
+    }
+    out.push(last);
+    out
 }
 
 /// Points every `spacing` px along a pixel path, for judging where the legend would cover data.
@@ -1156,6 +1229,14 @@ fn arrowhead(tip: (f64, f64), dir: (f64, f64), c: RGBColor, px: Px) -> Polygon<(
     )
 }
 
+/// A reference line's label and the places it may go, in order of preference.
+struct ReferenceLabel {
+    text: String,
+    candidates: Vec<((i32, i32), Pos)>,
+}
+
+/// Draws the dashed reference lines and returns their labels, which are placed once the data
+/// are drawn so that they can avoid them.
 fn draw_reference_lines<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     panel: &Panel,
@@ -1164,10 +1245,11 @@ fn draw_reference_lines<DB: DrawingBackend>(
     rect: &Rect,
     to_px: &dyn Fn((f64, f64)) -> (i32, i32),
     px: Px,
-) -> Result<()> {
+) -> Result<Vec<ReferenceLabel>> {
     let style = REFERENCE.stroke_width(px.u(1.5));
-    let font = px.font(LEGEND_EM).color(&REFERENCE);
     let pad = px.i(5.0);
+    let along = |a: i32, b: i32, f: f64| a + (f * f64::from(b - a)).round() as i32;
+    let mut labels = Vec::new();
     for (value, label) in &panel.hlines {
         let Some(y) = y_axis
             .to_plot(*value)
@@ -1178,14 +1260,22 @@ fn draw_reference_lines<DB: DrawingBackend>(
         let (a, b) = (to_px((rect.x0, y)), to_px((rect.x1, y)));
         root.draw(&DashedPathElement::new([a, b], px.u(6.0), px.u(4.0), style))
             .map_err(drawing_error)?;
-        if !label.is_empty() {
-            root.draw(&Text::new(
-                label.clone(),
-                (b.0 - pad, b.1 - pad),
-                font.pos(Pos::new(HPos::Right, VPos::Bottom)),
-            ))
-            .map_err(drawing_error)?;
+        if label.is_empty() {
+            continue;
         }
+        // Above the line before below it; the right end, then the left end, then inside.
+        let mut candidates = Vec::new();
+        for (dy, v) in [(-pad, VPos::Bottom), (pad, VPos::Top)] {
+            candidates.push(((b.0 - pad, b.1 + dy), Pos::new(HPos::Right, v)));
+            candidates.push(((a.0 + pad, a.1 + dy), Pos::new(HPos::Left, v)));
+            for f in [0.5, 0.25, 0.75] {
+                candidates.push(((along(a.0, b.0, f), a.1 + dy), Pos::new(HPos::Center, v)));
+            }
+        }
+        labels.push(ReferenceLabel {
+            text: label.clone(),
+            candidates,
+        });
     }
     for (value, label) in &panel.vlines {
         let Some(x) = x_axis
@@ -1197,13 +1287,85 @@ fn draw_reference_lines<DB: DrawingBackend>(
         let (a, b) = (to_px((x, rect.y1)), to_px((x, rect.y0)));
         root.draw(&DashedPathElement::new([a, b], px.u(6.0), px.u(4.0), style))
             .map_err(drawing_error)?;
-        if !label.is_empty() {
-            root.draw(&Text::new(
-                label.clone(),
-                (a.0 + pad, a.1 + pad),
-                font.pos(Pos::new(HPos::Left, VPos::Top)),
-            ))
+        if label.is_empty() {
+            continue;
+        }
+        // Right of the line before left of it; the top, then the bottom, then in between.
+        let mut candidates = Vec::new();
+        for (dx, h) in [(pad, HPos::Left), (-pad, HPos::Right)] {
+            candidates.push(((a.0 + dx, a.1 + pad), Pos::new(h, VPos::Top)));
+            candidates.push(((b.0 + dx, b.1 - pad), Pos::new(h, VPos::Bottom)));
+            for f in [0.5, 0.25, 0.75] {
+                candidates.push(((a.0 + dx, along(a.1, b.1, f)), Pos::new(h, VPos::Center)));
+            }
+        }
+        labels.push(ReferenceLabel {
+            text: label.clone(),
+            candidates,
+        });
+    }
+    Ok(labels)
+}
+
+/// Draws each reference label where its box inside the plot area covers the fewest data
+/// points, on a translucent white ground, and adds the box to `occupied` so that the legend
+/// and later labels avoid it.
+fn draw_reference_labels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    labels: &[ReferenceLabel],
+    (xs, ys): (std::ops::Range<i32>, std::ops::Range<i32>),
+    occupied: &mut Vec<(i32, i32)>,
+    px: Px,
+) -> Result<()> {
+    let font = px.font(LEGEND_EM).color(&REFERENCE);
+    let margin = px.i(2.0);
+    for label in labels {
+        let (w, h) = text_size(root, &label.text, &font)?;
+        let boxed = |&((x, y), pos): &((i32, i32), Pos)| {
+            let x0 = match pos.h_pos {
+                HPos::Left => x,
+                HPos::Center => x - w / 2,
+                HPos::Right => x - w,
+            };
+            let y0 = match pos.v_pos {
+                VPos::Top => y,
+                VPos::Center => y - h / 2,
+                VPos::Bottom => y - h,
+            };
+            (x0 - margin, y0 - margin, x0 + w + margin, y0 + h + margin)
+        };
+        let inside = |(x0, y0, x1, y1): (i32, i32, i32, i32)| {
+            x0 >= xs.start && x1 < xs.end && y0 >= ys.start && y1 < ys.end
+        };
+        let covered = |(x0, y0, x1, y1): (i32, i32, i32, i32)| {
+            occupied
+                .iter()
+                .filter(|(x, y)| (x0..=x1).contains(x) && (y0..=y1).contains(y))
+                .count()
+        };
+        // min_by_key keeps the first of equals, so the preferred place wins a tie.
+        let Some(best) = label
+            .candidates
+            .iter()
+            .filter(|c| inside(boxed(c)))
+            .min_by_key(|c| covered(boxed(c)))
+            .or(label.candidates.first())
+        else {
+            continue;
+        };
+        let (x0, y0, x1, y1) = boxed(best);
+        root.draw(&Rectangle::new(
+            [(x0, y0), (x1, y1)],
+            WHITE.mix(0.8).filled(),
+        ))
+        .map_err(drawing_error)?;
+        root.draw(&Text::new(label.text.clone(), best.0, font.pos(best.1)))
             .map_err(drawing_error)?;
+        let step = px.i(6.0).max(1) as usize;
+        for y in (y0..=y1).step_by(step) {
+            for x in (x0..=x1).step_by(step) {
+                occupied.push((x, y));
+            }
         }
     }
     Ok(())
@@ -1792,6 +1954,27 @@ mod tests {
         let clipped = clip_polygon(&[(-1.0, 0.5), (2.0, 0.5), (2.0, 0.8), (-1.0, 0.8)], &r);
         assert!(clipped.iter().all(|p| r.contains(*p)));
         assert_eq!(clipped.len(), 4);
+    }
+
+    #[test]
+    fn wide_lines_are_stroked_in_pieces_that_cannot_overlap() {
+        // A spike: up, then straight back down over itself.
+        let spike = [(0, 0), (10, 0), (11, -50), (12, 0), (20, 0)];
+        let (pieces, joints) = stroke_pieces(&spike);
+        assert_eq!(joints, vec![(11, -50)]);
+        assert_eq!(pieces, vec![spike[..3].to_vec(), spike[2..].to_vec()]);
+        // A long smooth line is cut into short pieces sharing their ends.
+        let long: Vec<(i32, i32)> = (0..100).map(|i| (i * 5, (i * i) / 50)).collect();
+        let (pieces, joints) = stroke_pieces(&long);
+        assert!(pieces.iter().all(|p| p.len() <= MAX_PIECE_POINTS));
+        assert_eq!(
+            pieces.iter().map(Vec::len).sum::<usize>(),
+            100 + joints.len()
+        );
+        assert_eq!(
+            thin_path(vec![(0, 0), (1, 0), (2, 0), (9, 0)], 3.0),
+            [(0, 0), (9, 0)]
+        );
     }
 
     #[test]
