@@ -8,11 +8,6 @@
 //! out-of-range points to the border) and NaN breaks a line. Files are written atomically
 //! through [`crate::table`]'s helpers.
 
-#![allow(
-    dead_code,
-    reason = "the subcommands that draw figures are wired in separately"
-)]
-
 use std::collections::HashMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -197,11 +192,19 @@ pub fn render(fig: &Figure, dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
 }
 
 /// Renders `h` to `dir/stem.png` and `dir/stem.svg` and returns both paths.
+#[allow(
+    dead_code,
+    reason = "the parameter-map command that draws heatmaps is wired in separately"
+)]
 pub fn render_heatmap(h: &Heatmap, dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
     write_both(&Drawing::Heatmap(h), dir, stem)
 }
 
 /// Renders `fig` as an SVG document at its nominal size, e.g. to embed in an HTML report.
+#[allow(
+    dead_code,
+    reason = "the report command that embeds SVG is wired in separately"
+)]
 pub fn render_svg_string(fig: &Figure) -> Result<String> {
     svg_string(&Drawing::Figure(fig))
 }

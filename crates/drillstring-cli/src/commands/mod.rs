@@ -1,7 +1,7 @@
 //! One module per subcommand; each turns parsed flags into a library call and writes results.
 
 mod config;
-mod modes;
+pub(crate) mod modes;
 mod simulate;
 
 use crate::args::{Cli, Command};

@@ -2,6 +2,7 @@
 //! with `--out` the mode shapes, the prestress strain and the mesh convergence as data and plots.
 
 use crate::args::{ModesArgs, RunArgs, case_table};
+use crate::figures;
 use crate::output::{ensure_dir, print_json};
 use crate::table::Table;
 use anyhow::Result;
@@ -171,7 +172,9 @@ pub fn mesh_convergence(case: &Case) -> Vec<(usize, f64, f64)> {
     rows
 }
 
-fn write_data(
+/// Writes the mode shapes, the prestress strain and the mesh convergence into `dir` as Parquet
+/// tables and as figures.
+pub fn write_data(
     case: &Case,
     fe: &FeModel,
     c: &Constrained,
@@ -180,7 +183,8 @@ fn write_data(
 ) -> Result<()> {
     // Mode shapes along the string: every node, normalized to a peak of 1.
     let depth = fe.node_depth.clone();
-    let mut shapes = Table::new().f64("depth_m", depth.clone())?;
+    let mut table = Table::new().f64("depth_m", depth.clone())?;
+    let mut shapes = Vec::new();
     for (i, m) in modes.flexible.iter().take(12).enumerate() {
         let dof = |node: usize| match m.kind {
             ModeKind::Torsional => torsion_dof(node),
@@ -198,12 +202,11 @@ fn write_data(
             .iter()
             .fold(0.0_f64, |a, &b| if b.abs() > a.abs() { b } else { a });
         let scale = if peak == 0.0 { 1.0 } else { 1.0 / peak };
-        shapes = shapes.f64(
-            format!("mode_{}_{}", i + 1, m.kind),
-            values.iter().map(|v| v * scale).collect::<Vec<f64>>(),
-        )?;
+        let shape: Vec<f64> = values.iter().map(|v| v * scale).collect();
+        table = table.f64(format!("mode_{}_{}", i + 1, m.kind), shape.clone())?;
+        shapes.push(shape);
     }
-    shapes.write_parquet(&dir.join("mode_shapes.parquet"))?;
+    table.write_parquet(&dir.join("mode_shapes.parquet"))?;
 
     let prestress = fe.prestress(case.operation.weight_on_bit);
     let mid: Vec<f64> = (0..fe.elements.len())
@@ -216,8 +219,8 @@ fn write_data(
         .map(|(el, f)| f / (el.youngs_modulus * el.area))
         .collect();
     Table::new()
-        .f64("depth_m", mid)?
-        .f64("axial_strain", strain)?
+        .f64("depth_m", mid.clone())?
+        .f64("axial_strain", strain.clone())?
         .f64("axial_force_n", prestress.axial_force.clone())?
         .write_parquet(&dir.join("prestress_strain.parquet"))?;
 
@@ -236,5 +239,18 @@ fn write_data(
             conv.iter().map(|r| r.2).collect::<Vec<f64>>(),
         )?
         .write_parquet(&dir.join("mesh_convergence.parquet"))?;
-    Ok(())
+
+    figures::render_modal_figures(
+        &figures::ModalResults {
+            case,
+            fe,
+            modes,
+            shapes: &shapes,
+            strain_depth_m: &mid,
+            strain: &strain,
+            neutral_point_m: prestress.neutral_point_above_bit,
+            convergence: &conv,
+        },
+        dir,
+    )
 }

@@ -1,6 +1,7 @@
 //! `drillstring simulate`: one deterministic run (Section 3.6.3) — summary, time series, plots.
 
 use crate::args::{SimulateArgs, case_table, quantity_flag, set_key};
+use crate::figures;
 use crate::output::{ensure_dir, print_json, write_json};
 use crate::progress;
 use crate::table::Table;
@@ -156,14 +157,21 @@ pub fn timeseries_table(obs: &[Observation]) -> Result<Table> {
         .f64("top_torque_n_m", col(|o| o.top_torque))
 }
 
-/// Writes the run's files into `dir`; summary.json last, so its presence marks a complete run.
-pub fn write_outputs(dir: &Path, sim: &Simulation, report: &SimulationReport) -> Result<()> {
+/// Writes the run's files and figures into `dir`; summary.json last, so its presence marks a
+/// complete run.
+pub fn write_outputs(
+    dir: &Path,
+    case: &Case,
+    sim: &Simulation,
+    report: &SimulationReport,
+) -> Result<()> {
     ensure_dir(dir)?;
     let summary_path = dir.join("summary.json");
     if summary_path.exists() {
         std::fs::remove_file(&summary_path)?;
     }
     timeseries_table(&sim.observations)?.write_parquet(&dir.join("timeseries.parquet"))?;
+    figures::render_simulation_figures(case, &sim.observations, &report.summary, dir)?;
     write_json(&summary_path, report)
 }
 
@@ -174,7 +182,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let case = Case::from_table(table)?;
     let (sim, report) = run_case(&case, args.json)?;
     if let Some(dir) = &args.out {
-        write_outputs(dir, &sim, &report)?;
+        write_outputs(dir, &case, &sim, &report)?;
     }
     if args.json {
         return print_json(&report);
