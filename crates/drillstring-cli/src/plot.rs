@@ -1083,6 +1083,19 @@ fn draw_path<DB: DrawingBackend>(
             .draw(&DashedPathElement::new(pixels, px.u(7.0), px.u(4.5), shape))
             .map_err(drawing_error);
     }
+    // A line that stays within one stroke width (a steady state in a phase portrait) would
+    // vanish: it is drawn as the dot it is, the size of a marker.
+    if let [first, .., last] = pixels.as_slice() {
+        let extent = pixels
+            .iter()
+            .map(|p| f64::from(p.0 - first.0).hypot(f64::from(p.1 - first.1)))
+            .fold(0.0, f64::max);
+        if extent < f64::from(stroke) {
+            return root
+                .draw(&Circle::new(*last, px.u(3.5), c.filled()))
+                .map_err(drawing_error);
+        }
+    }
     let (pieces, joints) = stroke_pieces(&pixels);
     for piece in pieces {
         root.draw(&PathElement::new(piece, shape))

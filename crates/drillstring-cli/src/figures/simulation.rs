@@ -22,6 +22,8 @@ const PSD_MAX_HZ: f64 = 2.0;
 const PSD_DECADES: f64 = 7.0;
 /// Points of the law's static TOB curve.
 const STATIC_CURVE_POINTS: usize = 200;
+/// Smallest upper end of the static TOB curve, in multiples of the top speed Ω.
+const STATIC_CURVE_SPAN: f64 = 2.5;
 
 /// Renders `bit_speed`, `phase_portrait`, `torques`, `bit_panel`, `tob_vs_speed` and `psd`
 /// (PNG and SVG) into `dir` from the observations of a run of `case`; `summary` gives the
@@ -108,8 +110,8 @@ fn line(name: &str, x: Vec<f64>, y: Vec<f64>, color: usize) -> Series {
     }
 }
 
-/// Headroom above the data that keeps the top corners free for a legend.
-const LEGEND_ROOM: f64 = 1.2;
+/// Headroom above the data that keeps the top corners free for a legend or a label.
+const HEADROOM: f64 = 1.2;
 /// Headroom above the data of a panel without a legend.
 const MARGIN: f64 = 1.05;
 /// Smallest half-range, relative to the mean, of an axis that does not start at 0: a signal
@@ -167,7 +169,7 @@ fn bit_speed(h: &History<'_>) -> Figure {
             ],
             y_range: Some(from_zero(
                 h.obs.iter().map(|o| o.bit_speed.max(o.top_speed)),
-                LEGEND_ROOM,
+                HEADROOM,
             )),
             ..Panel::default()
         }],
@@ -184,7 +186,7 @@ fn phase_portrait(h: &History<'_>) -> Figure {
             x_label: "Twist Δθ = top angle − bit angle (rad)".into(),
             y_label: bit_speed_axis(),
             x_range: at_least_relative(&twist),
-            y_range: Some(from_zero(speed.iter().copied(), MARGIN)),
+            y_range: Some(from_zero(speed.iter().copied(), HEADROOM)),
             series: vec![Series {
                 x: twist,
                 y: speed,
@@ -215,7 +217,7 @@ fn torques(h: &History<'_>) -> Figure {
                 h.obs
                     .iter()
                     .map(|o| kilo(o.top_torque.max(o.torque_on_bit))),
-                LEGEND_ROOM,
+                HEADROOM,
             )),
             ..Panel::default()
         }],
@@ -255,9 +257,13 @@ fn bit_panel(h: &History<'_>) -> Figure {
 
 fn tob_vs_speed(h: &History<'_>, law: &dyn BitRockLaw) -> Figure {
     let speed = h.column(|o| o.bit_speed);
-    let top = speed.iter().copied().fold(h.top_speed, f64::max);
+    // At least 2.5 Ω, so runs with and without stick-slip show the law over the same speeds.
+    let top = speed
+        .iter()
+        .map(|w| MARGIN * w)
+        .fold(STATIC_CURVE_SPAN * h.top_speed, f64::max);
     let (w, tob): (Vec<f64>, Vec<f64>) = (0..STATIC_CURVE_POINTS)
-        .map(|i| top * 1.05 * i as f64 / (STATIC_CURVE_POINTS - 1) as f64)
+        .map(|i| top * i as f64 / (STATIC_CURVE_POINTS - 1) as f64)
         .map(|w| (w, kilo(law.torque_at_nominal_weight(w))))
         .filter(|(_, t)| t.is_finite())
         .unzip();
