@@ -2,7 +2,7 @@
 
 mod config;
 pub mod mc;
-mod modes;
+pub(crate) mod modes;
 mod simulate;
 pub mod verify;
 
