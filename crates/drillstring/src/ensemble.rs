@@ -10,7 +10,7 @@
 //! speed Ω so it is already stationary; then the stochastic run, over which the stick-slip
 //! severity of each sample is taken.
 
-use crate::bit_rock::{BitRockLaw, law_from_settings};
+use crate::bit_rock::{BitRockLaw, TuckerWang, law_from_settings};
 use crate::config::{BitRockSettings, Case, ProcessSettings};
 use crate::integrate::{IntegrationError, Span, integrate};
 use crate::modal::Decoupled;
@@ -144,6 +144,8 @@ pub struct MonteCarlo {
     pub model: Decoupled,
     /// Bit–rock law at the case's W̄ob.
     pub law: Box<dyn BitRockLaw>,
+    /// The same law as a concrete type when it is Tucker–Wang (the fast path).
+    tucker_wang: Option<TuckerWang>,
     /// The process.
     pub process: AnyProcess,
     /// The scheme.
@@ -214,6 +216,25 @@ impl MonteCarlo {
         Ok(MonteCarlo {
             case: case.clone(),
             law: law_from_settings(&case.bit_rock, case.operation.weight_on_bit),
+            tucker_wang: match case.bit_rock {
+                BitRockSettings::TuckerWang {
+                    a1,
+                    a2,
+                    a3,
+                    a4,
+                    a5,
+                    epsilon,
+                } => Some(TuckerWang {
+                    a1,
+                    a2,
+                    a3,
+                    a4,
+                    a5,
+                    epsilon,
+                    weight_on_bit: case.operation.weight_on_bit,
+                }),
+                _ => None,
+            },
             model,
             process,
             scheme,
@@ -273,19 +294,56 @@ impl MonteCarlo {
         duration: f64,
         refinement: u32,
     ) -> SampleResult {
+        // Monomorphize the hot loop for the common laws and processes: the same arithmetic as
+        // through the trait objects, without the indirect calls.
+        let run = RunSpec {
+            index,
+            scheme,
+            dt,
+            duration,
+            refinement,
+        };
+        match (&self.tucker_wang, &self.process) {
+            (Some(law), AnyProcess::Ou(p)) => self.run_generic(law, p, &run),
+            (Some(law), AnyProcess::Cp(p)) => self.run_generic(law, p, &run),
+            (None, AnyProcess::Ou(p)) => self.run_generic(self.law.as_ref(), p, &run),
+            (None, AnyProcess::Cp(p)) => self.run_generic(self.law.as_ref(), p, &run),
+        }
+    }
+
+    fn run_generic<L: BitRockLaw + ?Sized, P: Process>(
+        &self,
+        law: &L,
+        process: &P,
+        run: &RunSpec,
+    ) -> SampleResult {
+        let RunSpec {
+            index,
+            scheme,
+            dt,
+            duration,
+            refinement,
+        } = *run;
         let st = &self.case.stochastic;
-        let sys = self.system();
+        let sys = StochasticDrillString {
+            model: &self.model,
+            law,
+            process,
+            cutting_ratio: self.cutting_ratio,
+            offset: process.h(),
+            top_speed: self.case.operation.top_speed,
+        };
         let n = self.model.len();
-        let process = self.process.as_process();
         let om = self.case.operation.top_speed;
         let mut pre = NoiseStream::new(st.seed, index, PRESIMULATION_STREAM);
         let h0 = presimulate(process, om, st.presimulation, st.dt, &mut pre).unwrap_or(0.0);
         let mut x = self.start_state.clone();
         x.push(h0);
-        let load = load_of(&sys, &x);
+        let (motion, load) = load_of(&sys, &x);
         let mut state = SampleState {
             time: self.start_time,
             x,
+            motion,
             load,
         };
         let mut stepper = Stepper::new(scheme, &sys, dt);
@@ -304,10 +362,7 @@ impl MonteCarlo {
         let a4m = st.a4m;
         let h = process.h();
         let record = |state: &SampleState, trace: &mut Trace| {
-            let (w, u) = (
-                dot(&self.model.bit_torsion, &state.x[n..2 * n]),
-                dot(&self.model.bit_axial, &state.x[n..2 * n]),
-            );
+            let (w, u) = (state.motion.angular_speed, state.motion.axial_speed);
             let s = h + state.x[2 * n];
             trace.bit_speed.push(w as f32);
             trace.bit_axial_speed.push(u as f32);
@@ -315,9 +370,9 @@ impl MonteCarlo {
             trace.cutting_coefficient.push((a4m * s * s) as f32);
         };
         record(&state, &mut trace);
-        let w_start = dot(&self.model.bit_torsion, &state.x[n..2 * n]);
+        let w_start = state.motion.angular_speed;
         let (mut min_w, mut max_w) = (w_start, w_start);
-        let mut min_u = dot(&self.model.bit_axial, &state.x[n..2 * n]);
+        let mut min_u = state.motion.axial_speed;
         let mut energy = 0.0;
         let mut status = SampleStatus::Completed;
         for step in 1..=total {
@@ -333,11 +388,10 @@ impl MonteCarlo {
                 };
                 break;
             }
-            let v = &state.x[n..2 * n];
-            let w = dot(&self.model.bit_torsion, v);
+            let (w, u) = (state.motion.angular_speed, state.motion.axial_speed);
             min_w = min_w.min(w);
             max_w = max_w.max(w);
-            min_u = min_u.min(dot(&self.model.bit_axial, v));
+            min_u = min_u.min(u);
             energy += w * w * dt;
             if step % every == 0 {
                 record(&state, &mut trace);
@@ -355,6 +409,16 @@ impl MonteCarlo {
             trace,
         }
     }
+}
+
+/// One run of a sample: which sample, scheme, step, duration and noise refinement.
+#[derive(Debug, Clone, Copy)]
+struct RunSpec {
+    index: u64,
+    scheme: SchemeChoice,
+    dt: f64,
+    duration: f64,
+    refinement: u32,
 }
 
 /// One row of a step-size convergence study.

@@ -171,6 +171,8 @@ pub struct SampleState {
     pub time: f64,
     /// [η, η̇, H].
     pub x: Vec<f64>,
+    /// The bit motion at `time`.
+    pub motion: BitMotion,
     /// The bit load at `time` (needed as the predictor of the implicit solve and for output).
     pub load: BitLoad,
 }
@@ -272,7 +274,7 @@ impl Stepper {
                     &mut self.workspace,
                 );
                 state.time += dt;
-                state.load = load_of(sys, &state.x);
+                (state.motion, state.load) = load_of(sys, &state.x);
             }
             _ => {
                 EulerMaruyama.step_inplace(
@@ -284,11 +286,10 @@ impl Stepper {
                     &mut self.workspace,
                 );
                 state.time += dt;
-                state.load = load_of(sys, &state.x);
+                (state.motion, state.load) = load_of(sys, &state.x);
             }
         }
-        let n = sys.modes();
-        let w = dot(&sys.model.bit_torsion, &state.x[n..2 * n]);
+        let w = state.motion.angular_speed;
         let within = w.abs() <= MAX_BIT_SPEED;
         if !within || !state.x.iter().all(|v| v.is_finite()) {
             return Err(StepFailure::Diverged { bit_speed: w });
@@ -297,14 +298,14 @@ impl Stepper {
     }
 }
 
-/// The bit load at state x.
+/// The bit motion and load at state x.
 pub fn load_of<L: BitRockLaw + ?Sized, P: Process + ?Sized>(
     sys: &StochasticDrillString<'_, L, P>,
     x: &[f64],
-) -> BitLoad {
+) -> (BitMotion, BitLoad) {
     let n = sys.modes();
     let motion = sys.motion(&x[..n], &x[n..2 * n]);
-    sys.law.load(&motion, sys.cutting_factor(x[2 * n]))
+    (motion, sys.law.load(&motion, sys.cutting_factor(x[2 * n])))
 }
 
 impl ExponentialCoefficients {
@@ -463,6 +464,11 @@ impl ExponentialCoefficients {
             eta_dot[i] += self.gamma_hold[i][1] * gi;
         }
         state.time = t1;
+        state.motion = BitMotion {
+            axial_speed: s[0],
+            angular_speed: s[1],
+            angle: s[2],
+        };
         state.load = load;
         Ok(())
     }
