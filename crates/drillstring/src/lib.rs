@@ -15,6 +15,7 @@ pub mod integrate;
 pub mod linalg;
 pub mod modal;
 pub mod process;
+pub mod rig;
 pub mod rng;
 pub mod sde;
 pub mod simulate;
