@@ -49,6 +49,11 @@ pub enum Command {
         after_help = "Examples:\n  drillstring simulate --wob 100kN --out sim100\n  drillstring simulate --wob 65 --rpm 95.5 --json\n  drillstring simulate --model full --nonlinear --duration 100"
     )]
     Simulate(SimulateArgs),
+    /// Laboratory rig of Appendix A: 1-DOF/2-DOF models against measured data, calibration.
+    #[command(
+        after_help = "Examples:\n  drillstring rig --model 1dof --data ../shared/data/lavi-rig-175/rig_175.csv --window 37:41 --out rig1\n  drillstring rig --model 2dof --data 175_completo_1.mat --calibrate --out rig2"
+    )]
+    Rig(crate::commands::rig::RigArgs),
 }
 
 /// Flags shared by every command that reads a case.
@@ -73,6 +78,9 @@ pub struct ConfigArgs {
     /// Validate this case file and print it resolved (SI units).
     #[arg(long, value_name = "FILE")]
     pub check: Option<PathBuf>,
+    /// The laboratory rig case of Appendix A instead of the drill-string case.
+    #[arg(long)]
+    pub rig: bool,
 }
 
 /// `drillstring modes`.

@@ -6,6 +6,7 @@
 // Each subcommand's module is a domain noun; shared pieces sit beside them.
 mod args;
 mod commands;
+mod measured;
 mod output;
 mod plot;
 mod progress;

@@ -2,6 +2,7 @@
 
 mod config;
 mod modes;
+pub mod rig;
 mod simulate;
 
 use crate::args::{Cli, Command};
@@ -14,5 +15,6 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Config(args) => config::run(&args),
         Command::Modes(args) => modes::run(&args),
         Command::Simulate(args) => simulate::run(&args),
+        Command::Rig(args) => rig::run(&args),
     }
 }

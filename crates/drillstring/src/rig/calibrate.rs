@@ -120,6 +120,10 @@ pub fn misfit(kind: RigModelKind, sim: &SignalSummary, meas: &SignalSummary) -> 
     if j.is_finite() { j } else { FAILED_RUN_COST }
 }
 
+/// Seconds simulated before the window and filtered with it, so that the zero-phase filter's
+/// ends fall outside the compared window, as for the measured record.
+const FILTER_MARGIN_S: f64 = 1.0;
+
 /// Simulates `case` with `structure` over `window`, low-passes the result at `cutoff_hz` and
 /// summarizes it; `None` if the integration failed.
 pub fn simulated_summary(
@@ -128,8 +132,18 @@ pub fn simulated_summary(
     window: (f64, f64),
     cutoff_hz: f64,
 ) -> Option<(RigSignals, SignalSummary)> {
-    let run = simulate(&RigModel::new(case, structure), &case.simulation, window).ok()?;
-    let filtered = run.signals.lowpassed(cutoff_hz);
+    let margin = FILTER_MARGIN_S.min(case.simulation.settle);
+    let sim = super::RigSimulation {
+        settle: case.simulation.settle - margin,
+        ..case.simulation
+    };
+    let run = simulate(
+        &RigModel::new(case, structure),
+        &sim,
+        (window.0 - margin, window.1),
+    )
+    .ok()?;
+    let filtered = run.signals.lowpassed(cutoff_hz).window(window.0, window.1);
     let summary = summarize(&filtered);
     Some((filtered, summary))
 }
@@ -341,4 +355,53 @@ pub fn calibrate(
         history,
         seed: case.calibration.seed,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rig::signal::LoopDirection;
+
+    fn summary(f: f64, loop_index: f64) -> SignalSummary {
+        SignalSummary {
+            dominant_frequency_hz: f,
+            stick_slip_severity_pct: 117.0,
+            mean_top_speed_rad_s: 8.7,
+            mean_bit_speed_rad_s: 8.7,
+            mean_torque_on_bit_n_m: 2.1,
+            std_torque_on_bit_n_m: 0.64,
+            mean_weight_on_bit_n: 554.0,
+            std_weight_on_bit_n: 58.0,
+            torque_loop_index: loop_index,
+            weight_loop_index: -0.7,
+            torque_loop_direction: LoopDirection::of_area(loop_index),
+            weight_loop_direction: LoopDirection::Clockwise,
+        }
+    }
+
+    #[test]
+    fn misfit_vanishes_at_the_measurement_and_punishes_a_reversed_loop() {
+        let m = summary(2.7, -0.3);
+        assert_eq!(misfit(RigModelKind::TwoDof, &m, &m), 0.0);
+        // 5 % off in frequency costs 4 × 0.05²; the loop turning the other way costs 0.6².
+        let f = misfit(RigModelKind::TwoDof, &summary(2.835, -0.3), &m);
+        assert!((f - 0.01).abs() < 1e-12, "{f}");
+        let l = misfit(RigModelKind::OneDof, &summary(2.7, 0.3), &m);
+        assert!((l - 0.36).abs() < 1e-12, "{l}");
+        let nan = misfit(RigModelKind::OneDof, &summary(f64::NAN, 0.3), &m);
+        assert_eq!(nan, FAILED_RUN_COST);
+    }
+
+    #[test]
+    fn parameters_round_trip_through_the_case() {
+        for kind in ["1dof", "2dof"] {
+            let case = RigCase::from_toml(&format!("[rig]\nmodel = \"{kind}\"")).unwrap();
+            let p: Vec<f64> = parameters_of(&case).iter().map(|v| v * 1.5).collect();
+            assert_eq!(parameters_of(&with_parameters(&case, &p)), p);
+            assert_eq!(parameter_names(case.model).len(), p.len());
+            for n in parameter_names(case.model) {
+                assert!(case.calibration.bounds_of(n).is_some(), "{n}");
+            }
+        }
+    }
 }

@@ -742,7 +742,9 @@ pub fn summarize(s: &RigSignals) -> SignalSummary {
     let duration = s.time.last().copied().unwrap_or(0.0) - s.time.first().copied().unwrap_or(0.0);
     let cycles = (f * duration).max(1.0);
     let index = |y: &[f64], sy: f64| {
-        if sy > 0.0 && std_w > 0.0 {
+        // A signal that varies by less than round-off of its mean encloses no loop.
+        let (mean_y, _) = mean_std(y);
+        if sy > 1e-9 * mean_y.abs().max(1.0) && std_w > 0.0 {
             signed_loop_area(&s.bit_speed, y) / (cycles * 2.0 * std::f64::consts::PI * std_w * sy)
         } else {
             0.0

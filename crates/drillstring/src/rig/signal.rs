@@ -108,15 +108,19 @@ pub enum LoopDirection {
     CounterClockwise,
     /// Negative signed area.
     Clockwise,
+    /// No enclosed area (e.g. a constant WOB).
+    None,
 }
 
 impl LoopDirection {
     /// The direction of a loop of signed area `area`.
     pub fn of_area(area: f64) -> Self {
-        if area >= 0.0 {
+        if area > 0.0 {
             LoopDirection::CounterClockwise
-        } else {
+        } else if area < 0.0 {
             LoopDirection::Clockwise
+        } else {
+            LoopDirection::None
         }
     }
 }

@@ -1,0 +1,400 @@
+//! `drillstring rig`: the laboratory rig of Appendix A — simulate the 1-DOF or 2-DOF model,
+//! compare with a measured window (Figs A.7–A.13), optionally calibrate.
+
+use crate::args::BadInput;
+use crate::measured;
+use crate::output::{ensure_dir, write_json};
+use crate::plot::{Figure, Panel, Series, Style, render};
+use crate::progress;
+use crate::table::Table;
+use anyhow::{Context, Result};
+use drillstring::rig::calibrate::{Calibration, calibrate, simulated_summary, with_parameters};
+use drillstring::rig::{
+    RigCase, RigModelKind, RigSignals, RigStructure, SignalSummary, parse_window, summarize,
+};
+use drillstring::stats::welch_psd;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// `drillstring rig`.
+#[derive(Debug, clap::Args)]
+pub struct RigArgs {
+    /// Lumped model: 1dof (Eq A.1 + A.11) or 2dof (Eqs A.1–A.8).
+    #[arg(long, value_name = "KIND")]
+    pub model: Option<String>,
+    /// Rig case file (TOML) merged over the default rig case (`drillstring config --rig`).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Measurement (.mat or .csv) to compare with.
+    #[arg(long, value_name = "FILE")]
+    pub data: Option<PathBuf>,
+    /// Compared window START:END in seconds.
+    #[arg(long, value_name = "START:END")]
+    pub window: Option<String>,
+    /// Fit the law's parameters (and H̄0, h for 2dof) to the measured window.
+    #[arg(long)]
+    pub calibrate: bool,
+    /// Write summary.json, signals.csv and plots here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// A simulated window with its summary.
+#[derive(Debug, serde::Serialize)]
+struct Simulated {
+    parameters: Vec<(&'static str, f64)>,
+    #[serde(flatten)]
+    summary: SignalSummary,
+    #[serde(skip)]
+    signals: RigSignals,
+}
+
+/// Calibration report in summary.json.
+#[derive(Debug, serde::Serialize)]
+struct CalibrationReport {
+    optimizer: &'static str,
+    cost: &'static str,
+    initial_cost: f64,
+    fitted_cost: f64,
+    evaluations: usize,
+    iterations_per_start: Vec<u64>,
+    best_cost_per_start: Vec<f64>,
+    seed: u64,
+    bounds: Vec<(&'static str, (f64, f64))>,
+    /// Best cost after every 10 % of the evaluations.
+    best_cost_history: Vec<(usize, f64)>,
+    wall_time_s: f64,
+}
+
+/// What `summary.json` holds.
+#[derive(Debug, serde::Serialize)]
+struct RigReport {
+    status: &'static str,
+    model: RigModelKind,
+    window_s: (f64, f64),
+    lowpass_cutoff_hz: f64,
+    top_speed_rad_s: f64,
+    natural_frequency_hz: f64,
+    data_file: Option<String>,
+    measured: Option<SignalSummary>,
+    simulated: Simulated,
+    calibrated: Option<Simulated>,
+    calibration: Option<CalibrationReport>,
+}
+
+fn set(table: &mut toml::Table, section: &str, key: &str, value: toml::Value) {
+    if let Some(toml::Value::Table(t)) = table.get_mut(section) {
+        t.insert(key.to_string(), value);
+    }
+}
+
+fn read_case(args: &RigArgs) -> Result<RigCase> {
+    let text = match &args.config {
+        Some(p) => std::fs::read_to_string(p)
+            .map_err(|e| BadInput(format!("cannot read rig case file {}: {e}", p.display())))?,
+        None => String::new(),
+    };
+    let in_file = |e: drillstring::config::ConfigError| match &args.config {
+        Some(p) => anyhow::Error::new(e).context(format!("in rig case file {}", p.display())),
+        None => e.into(),
+    };
+    let mut table = RigCase::merged_table(&text).map_err(in_file)?;
+    let s = toml::Value::String;
+    if let Some(m) = &args.model {
+        RigModelKind::from_name("--model", m)?;
+        set(&mut table, "rig", "model", s(m.clone()));
+    }
+    if let Some(w) = &args.window {
+        parse_window("--window", w)?;
+        set(&mut table, "data", "window", s(w.clone()));
+    }
+    if let Some(d) = &args.data {
+        set(&mut table, "data", "file", s(d.display().to_string()));
+    }
+    RigCase::from_table(table).map_err(in_file)
+}
+
+fn simulated(case: &RigCase, structure: RigStructure) -> Result<Simulated> {
+    let (signals, summary) = simulated_summary(
+        case,
+        structure,
+        case.data.window,
+        case.data.lowpass_cutoff_hz,
+    )
+    .context("the rig simulation failed")?;
+    let names = drillstring::rig::calibrate::parameter_names(case.model);
+    let values = drillstring::rig::calibrate::parameters_of(case);
+    Ok(Simulated {
+        parameters: names.iter().copied().zip(values).collect(),
+        summary,
+        signals,
+    })
+}
+
+/// Runs the command.
+pub fn run(args: &RigArgs) -> Result<()> {
+    let case = read_case(args)?;
+    let (start, end) = case.data.window;
+    let measured = if case.data.file.is_empty() {
+        None
+    } else {
+        let all = measured::read(Path::new(&case.data.file), &case.data)?;
+        let (t0, t1) = (all.time[0], all.time[all.time.len() - 1]);
+        if start < t0 || end > t1 {
+            return Err(BadInput(format!(
+                "--window {start}:{end} s is outside the data ({t0}–{t1} s in {})",
+                case.data.file
+            ))
+            .into());
+        }
+        // Filtering the whole record before cutting keeps the filter's ends out of the window.
+        Some(
+            all.lowpassed(case.data.lowpass_cutoff_hz)
+                .window(start, end),
+        )
+    };
+    let measured_summary = measured.as_ref().map(summarize);
+    let structure = case.resolve_top_speed(measured_summary.map(|s| s.mean_top_speed_rad_s))?;
+    let sim = simulated(&case, structure)?;
+
+    let mut calibrated = None;
+    let mut calibration = None;
+    if args.calibrate {
+        let target = measured_summary.ok_or_else(|| {
+            BadInput("--calibrate needs measured data (--data FILE or data.file)".into())
+        })?;
+        let bar = progress::bar(0, "calibrating", "evaluations", false);
+        let clock = Instant::now();
+        let fit = calibrate(&case, structure, &target, case.data.window, &|e| {
+            bar.set_message(format!("{:.4}", e.best_so_far));
+            bar.inc(1);
+        })
+        .context("the calibration failed")?;
+        let wall = clock.elapsed().as_secs_f64();
+        bar.finish_and_clear();
+        let fitted_case = with_parameters(&case, &fit.fitted);
+        calibrated = Some(simulated(&fitted_case, structure)?);
+        calibration = Some(report(&fit, wall));
+    }
+
+    let report = RigReport {
+        status: "complete",
+        model: case.model,
+        window_s: case.data.window,
+        lowpass_cutoff_hz: case.data.lowpass_cutoff_hz,
+        top_speed_rad_s: structure.top_speed,
+        natural_frequency_hz: structure.natural_frequency_hz(),
+        data_file: (!case.data.file.is_empty()).then(|| case.data.file.clone()),
+        measured: measured_summary,
+        simulated: sim,
+        calibrated,
+        calibration,
+    };
+    print_report(&report);
+    if let Some(dir) = &args.out {
+        write_outputs(dir, &report, measured.as_ref())?;
+        println!("results written to {}", dir.display());
+    }
+    Ok(())
+}
+
+fn report(fit: &Calibration, wall: f64) -> CalibrationReport {
+    let n = fit.history.len();
+    let best_cost_history = (1..=10)
+        .map(|k| (k * n / 10).max(1).min(n))
+        .filter(|&i| i > 0)
+        .map(|i| (i, fit.history[i - 1].best_so_far))
+        .collect();
+    CalibrationReport {
+        optimizer: "argmin Nelder–Mead, log-scaled box, multi-start",
+        cost: "4 r_f² + 4 r_S² + r_T̄² + r_σT² + ι_T² (+ r_W̄² + r_σW² + ι_W² for 2dof)",
+        initial_cost: fit.initial_cost,
+        fitted_cost: fit.fitted_cost,
+        evaluations: n,
+        iterations_per_start: fit.iterations.clone(),
+        best_cost_per_start: fit.start_costs.clone(),
+        seed: fit.seed,
+        bounds: fit
+            .names
+            .iter()
+            .copied()
+            .zip(fit.bounds.iter().copied())
+            .collect(),
+        best_cost_history,
+        wall_time_s: wall,
+    }
+}
+
+fn print_report(r: &RigReport) {
+    println!(
+        "{} rig model, Ω = {:.1} RPM, √(k_t/I)/2π = {:.3} Hz, window {}–{} s, low-pass {} Hz",
+        r.model.name(),
+        r.top_speed_rad_s * 30.0 / std::f64::consts::PI,
+        r.natural_frequency_hz,
+        r.window_s.0,
+        r.window_s.1,
+        r.lowpass_cutoff_hz
+    );
+    println!(
+        "{:<12} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}  loops TOB / WOB",
+        "", "f (Hz)", "S_ss (%)", "TOB (Nm)", "σTOB", "WOB (N)", "σWOB"
+    );
+    let row = |name: &str, s: &SignalSummary| {
+        println!(
+            "{name:<12} {:>9.3} {:>9.1} {:>9.3} {:>9.3} {:>9.1} {:>9.1}  {:?} ({:+.2}) / {:?} ({:+.2})",
+            s.dominant_frequency_hz,
+            s.stick_slip_severity_pct,
+            s.mean_torque_on_bit_n_m,
+            s.std_torque_on_bit_n_m,
+            s.mean_weight_on_bit_n,
+            s.std_weight_on_bit_n,
+            s.torque_loop_direction,
+            s.torque_loop_index,
+            s.weight_loop_direction,
+            s.weight_loop_index
+        );
+    };
+    if let Some(m) = &r.measured {
+        row("measured", m);
+    }
+    row("simulated", &r.simulated.summary);
+    if let Some(c) = &r.calibrated {
+        row("calibrated", &c.summary);
+    }
+    if let (Some(c), Some(cal)) = (&r.calibrated, &r.calibration) {
+        println!(
+            "calibration: cost {:.4} → {:.4} in {} evaluations, {:.1} s",
+            cal.initial_cost, cal.fitted_cost, cal.evaluations, cal.wall_time_s
+        );
+        for (name, v) in &c.parameters {
+            println!("  {name:<16} {v:.6e}");
+        }
+    }
+}
+
+fn series(name: &str, x: &[f64], y: &[f64], style: Style, color: usize) -> Series {
+    Series {
+        name: name.to_string(),
+        x: x.to_vec(),
+        y: y.to_vec(),
+        style,
+        color: Some(color),
+    }
+}
+
+/// Every `step`-th sample, enough for a plot of a few seconds.
+fn thin(x: &[f64], step: usize) -> Vec<f64> {
+    x.iter().step_by(step).copied().collect()
+}
+
+fn write_outputs(dir: &Path, r: &RigReport, measured: Option<&RigSignals>) -> Result<()> {
+    ensure_dir(dir)?;
+    let summary_path = dir.join("summary.json");
+    if summary_path.exists() {
+        std::fs::remove_file(&summary_path)?;
+    }
+    let rpm = 30.0 / std::f64::consts::PI;
+    let mut curves: Vec<(&str, &RigSignals, Style, usize)> = Vec::new();
+    if let Some(m) = measured {
+        curves.push(("measured", m, Style::Line, 0));
+    }
+    curves.push(("simulated", &r.simulated.signals, Style::Dashed, 1));
+    if let Some(c) = &r.calibrated {
+        curves.push(("calibrated", &c.signals, Style::Line, 2));
+    }
+    let mut table = Table::new();
+    for (name, s, _, _) in &curves {
+        table = table
+            .f64(format!("{name}_t_s"), s.time.clone())?
+            .f64(format!("{name}_bit_speed_rad_s"), s.bit_speed.clone())?
+            .f64(format!("{name}_torque_on_bit_n_m"), s.torque_on_bit.clone())?
+            .f64(format!("{name}_weight_on_bit_n"), s.weight_on_bit.clone())?;
+    }
+    table.write_csv(&dir.join("signals.csv"))?;
+
+    let step = 5;
+    let panel = |label: &str, f: &dyn Fn(&RigSignals) -> Vec<f64>| Panel {
+        x_label: "Time t (s)".into(),
+        y_label: label.into(),
+        series: curves
+            .iter()
+            .map(|(n, s, st, c)| series(n, &thin(&s.time, step), &thin(&f(s), step), *st, *c))
+            .collect(),
+        ..Panel::default()
+    };
+    let history = Figure {
+        panels: vec![
+            panel("Bit speed (RPM)", &|s| {
+                s.bit_speed.iter().map(|w| w * rpm).collect()
+            }),
+            panel("TOB (N m)", &|s| s.torque_on_bit.clone()),
+            panel("WOB (N)", &|s| s.weight_on_bit.clone()),
+        ],
+        height: 800,
+        ..Figure::default()
+    };
+    render(&history, dir, "timeseries")?;
+
+    let lp = |label: &str, f: &dyn Fn(&RigSignals) -> Vec<f64>| Panel {
+        x_label: "Bit speed (RPM)".into(),
+        y_label: label.into(),
+        series: curves
+            .iter()
+            .map(|(n, s, _, c)| {
+                let w: Vec<f64> = s.bit_speed.iter().map(|w| w * rpm).collect();
+                series(
+                    n,
+                    &thin(&w, step),
+                    &thin(&f(s), step),
+                    Style::LineWithArrows,
+                    *c,
+                )
+            })
+            .collect(),
+        ..Panel::default()
+    };
+    let loops = Figure {
+        panels: vec![
+            lp("TOB (N m)", &|s| s.torque_on_bit.clone()),
+            lp("WOB (N)", &|s| s.weight_on_bit.clone()),
+        ],
+        height: 900,
+        width: 800,
+        ..Figure::default()
+    };
+    render_separate(&loops, dir, "loops")?;
+
+    let psd = Figure {
+        panels: vec![Panel {
+            x_label: "Frequency (Hz)".into(),
+            y_label: "PSD of bit speed ((rad/s)²/Hz)".into(),
+            series: curves
+                .iter()
+                .map(|(n, s, st, c)| {
+                    let p = welch_psd(&s.bit_speed, s.sample_rate_hz(), s.bit_speed.len());
+                    let keep = p.frequency_hz.iter().take_while(|&&f| f <= 15.0).count();
+                    series(n, &p.frequency_hz[..keep], &p.power[..keep], *st, *c)
+                })
+                .collect(),
+            log_y: true,
+            ..Panel::default()
+        }],
+        ..Figure::default()
+    };
+    render(&psd, dir, "psd")?;
+    write_json(&summary_path, r)
+}
+
+/// Loops have different x data per panel: render each panel as its own figure.
+fn render_separate(fig: &Figure, dir: &Path, stem: &str) -> Result<()> {
+    for (panel, suffix) in fig.panels.iter().zip(["tob", "wob"]) {
+        let one = Figure {
+            panels: vec![panel.clone()],
+            width: fig.width,
+            height: fig.height / 2 + 150,
+            ..Figure::default()
+        };
+        render(&one, dir, &format!("{stem}_{suffix}"))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,250 @@
+//! Measured rig signals from MATLAB v5 `.mat` files and CSV files, with the variable/column →
+//! signal mapping and the units of the rig case ([`DataSettings`]), converted to SI.
+//!
+//! Every problem with a file is bad input (exit code 2) and names the file, the signal and what
+//! is wrong: a missing variable or column, a non-numeric or matrix-shaped variable, lengths that
+//! differ from the time vector's, a time that does not increase, a NaN or infinite sample.
+
+use crate::args::BadInput;
+use anyhow::Result;
+use drillstring::rig::{DataSettings, RigSignals, SignalMapping};
+use matfile::{MatFile, NumericData};
+use std::path::Path;
+
+/// Reads the five signals of `data` from `path` (`.mat` or `.csv`, by extension).
+pub fn read(path: &Path, data: &DataSettings) -> Result<RigSignals> {
+    let shown = path.display();
+    let bytes =
+        std::fs::read(path).map_err(|e| BadInput(format!("cannot read data file {shown}: {e}")))?;
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let columns: Vec<(String, Vec<f64>)> = match ext.as_deref() {
+        Some("mat") => mat_columns(&bytes).map_err(|e| BadInput(format!("{shown}: {e}")))?,
+        Some("csv") => csv_columns(&bytes).map_err(|e| BadInput(format!("{shown}: {e}")))?,
+        _ => {
+            return Err(BadInput(format!(
+                "data file {shown}: unknown format (expected a .mat or .csv file)"
+            ))
+            .into());
+        }
+    };
+    let pick = |signal: &str, m: &SignalMapping| -> Result<Vec<f64>> {
+        let found = m
+            .names
+            .iter()
+            .find_map(|n| columns.iter().find(|(c, _)| c == n));
+        let Some((name, values)) = found else {
+            let present: Vec<&str> = columns.iter().map(|(c, _)| c.as_str()).collect();
+            return Err(BadInput(format!(
+                "{shown}: no variable or column for {signal} (looked for {}; the file has {})",
+                quoted(&m.names),
+                present.join(", ")
+            ))
+            .into());
+        };
+        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+            return Err(BadInput(format!(
+                "{shown}: {signal} (`{name}`) has a non-finite value ({}) at sample {i}",
+                values[i]
+            ))
+            .into());
+        }
+        Ok(values.iter().map(|v| v * m.to_si).collect())
+    };
+    let signals = RigSignals {
+        time: pick("time", &data.time)?,
+        bit_speed: pick("bit speed", &data.bit_speed)?,
+        top_speed: pick("top speed", &data.top_speed)?,
+        torque_on_bit: pick("torque on bit", &data.torque_on_bit)?,
+        weight_on_bit: pick("weight on bit", &data.weight_on_bit)?,
+    };
+    let n = signals.time.len();
+    if n < 2 {
+        return Err(BadInput(format!("{shown}: the time vector has {n} samples")).into());
+    }
+    for (what, len) in [
+        ("bit speed", signals.bit_speed.len()),
+        ("top speed", signals.top_speed.len()),
+        ("torque on bit", signals.torque_on_bit.len()),
+        ("weight on bit", signals.weight_on_bit.len()),
+    ] {
+        if len != n {
+            return Err(BadInput(format!(
+                "{shown}: {what} has {len} samples but time has {n}"
+            ))
+            .into());
+        }
+    }
+    if let Some(i) = (1..n).find(|&i| signals.time[i] <= signals.time[i - 1]) {
+        return Err(BadInput(format!(
+            "{shown}: time is not increasing at sample {i} ({} s after {} s)",
+            signals.time[i],
+            signals.time[i - 1]
+        ))
+        .into());
+    }
+    Ok(signals)
+}
+
+fn quoted(names: &[String]) -> String {
+    names
+        .iter()
+        .map(|n| format!("`{n}`"))
+        .collect::<Vec<_>>()
+        .join(" or ")
+}
+
+/// Every real numeric vector of a `.mat` file as f64, by variable name.
+fn mat_columns(bytes: &[u8]) -> Result<Vec<(String, Vec<f64>)>, String> {
+    let file =
+        MatFile::parse(bytes).map_err(|e| format!("not a readable MATLAB v5 .mat file ({e})"))?;
+    let mut out = Vec::new();
+    for array in file.arrays() {
+        let size = array.size();
+        if size.iter().filter(|&&d| d > 1).count() > 1 {
+            // A matrix cannot be a signal; it is only reported if a mapping names it.
+            out.push((array.name().to_string(), Vec::new()));
+            continue;
+        }
+        let values: Vec<f64> = match array.data() {
+            NumericData::Double { real, .. } => real.clone(),
+            NumericData::Single { real, .. } => real.iter().map(|&v| f64::from(v)).collect(),
+            NumericData::Int8 { real, .. } => real.iter().map(|&v| f64::from(v)).collect(),
+            NumericData::UInt8 { real, .. } => real.iter().map(|&v| f64::from(v)).collect(),
+            NumericData::Int16 { real, .. } => real.iter().map(|&v| f64::from(v)).collect(),
+            NumericData::UInt16 { real, .. } => real.iter().map(|&v| f64::from(v)).collect(),
+            NumericData::Int32 { real, .. } => real.iter().map(|&v| f64::from(v)).collect(),
+            NumericData::UInt32 { real, .. } => real.iter().map(|&v| f64::from(v)).collect(),
+            NumericData::Int64 { real, .. } => real.iter().map(|&v| v as f64).collect(),
+            NumericData::UInt64 { real, .. } => real.iter().map(|&v| v as f64).collect(),
+        };
+        out.push((array.name().to_string(), values));
+    }
+    Ok(out)
+}
+
+/// The columns of a CSV file with one header line, comma-separated numbers below it.
+fn csv_columns(bytes: &[u8]) -> Result<Vec<(String, Vec<f64>)>, String> {
+    let text = std::str::from_utf8(bytes).map_err(|e| format!("not UTF-8 text ({e})"))?;
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let (_, header) = lines.next().ok_or("the file is empty")?;
+    let mut columns: Vec<(String, Vec<f64>)> = header
+        .split(',')
+        .map(|h| (h.trim().trim_matches('"').to_string(), Vec::new()))
+        .collect();
+    for (i, line) in lines {
+        let mut fields = line.split(',');
+        for (name, values) in &mut columns {
+            let field = fields
+                .next()
+                .map(str::trim)
+                .ok_or_else(|| format!("line {}: no value in column `{name}`", i + 1))?;
+            let v: f64 = field.parse().map_err(|_| {
+                format!(
+                    "line {}: `{field}` in column `{name}` is not a number",
+                    i + 1
+                )
+            })?;
+            values.push(v);
+        }
+        if fields.next().is_some() {
+            return Err(format!(
+                "line {}: more values than the {} header columns",
+                i + 1,
+                columns.len()
+            ));
+        }
+    }
+    Ok(columns)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use drillstring::rig::RigCase;
+    use std::path::PathBuf;
+
+    fn data_dir() -> Option<PathBuf> {
+        let dir =
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/lavi-rig-175");
+        if dir.is_dir() {
+            Some(dir)
+        } else {
+            println!(
+                "skipped: run 175 not found at {} (shared/ beside the repository)",
+                dir.display()
+            );
+            None
+        }
+    }
+
+    #[test]
+    fn mat_and_csv_of_run_175_import_identically() {
+        let Some(dir) = data_dir() else { return };
+        let data = RigCase::default().data;
+        let mat = read(&dir.join("175_completo_1.mat"), &data).unwrap();
+        let csv = read(&dir.join("rig_175.csv"), &data).unwrap();
+        assert_eq!(mat.time.len(), 59_000);
+        for (a, b, what) in [
+            (&mat.time, &csv.time, "time"),
+            (&mat.bit_speed, &csv.bit_speed, "bit speed"),
+            (&mat.top_speed, &csv.top_speed, "top speed"),
+            (&mat.torque_on_bit, &csv.torque_on_bit, "torque on bit"),
+            (&mat.weight_on_bit, &csv.weight_on_bit, "weight on bit"),
+        ] {
+            assert_eq!(a.len(), b.len(), "{what}");
+            // The CSV carries 6 significant digits of the .mat's doubles.
+            for (i, (x, y)) in a.iter().zip(b).enumerate() {
+                assert!(
+                    (x - y).abs() <= 5e-6 * x.abs().max(1e-3),
+                    "{what}[{i}]: {x} vs {y}"
+                );
+            }
+        }
+        // Units: RPM → rad/s.
+        assert!((mat.bit_speed[0] - 148.158 * std::f64::consts::PI / 30.0).abs() < 1e-3);
+    }
+
+    fn write(name: &str, text: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("drillstring-measured-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    #[test]
+    fn bad_files_say_what_is_wrong() {
+        let data = RigCase::default().data;
+        let header = "time_s,bit_speed_rpm,top_speed_rpm,torque_on_bit_n_m,weight_on_bit_n\n";
+        let err = |name: &str, body: &str| {
+            let p = write(name, &format!("{header}{body}"));
+            let e = read(&p, &data).unwrap_err();
+            assert!(e.is::<BadInput>());
+            e.to_string()
+        };
+        let e = err("nan.csv", "0,1,1,1,1\n0.001,NaN,1,1,1\n");
+        assert!(
+            e.contains("bit speed") && e.contains("non-finite") && e.contains("sample 1"),
+            "{e}"
+        );
+        let e = err("back.csv", "0,1,1,1,1\n0.002,1,1,1,1\n0.001,1,1,1,1\n");
+        assert!(e.contains("time is not increasing at sample 2"), "{e}");
+        let e = err("short.csv", "0,1,1,1,1\n0.001,1,1,1\n");
+        assert!(e.contains("line 3") && e.contains("weight_on_bit_n"), "{e}");
+        let p = write("missing.csv", "time_s,bit_speed_rpm\n0,1\n0.001,2\n");
+        let e = read(&p, &data).unwrap_err().to_string();
+        assert!(
+            e.contains("top speed") && e.contains("top_speed_rpm"),
+            "{e}"
+        );
+        let p = write("x.mat", "not a mat file");
+        let e = read(&p, &data).unwrap_err().to_string();
+        assert!(e.contains("MATLAB"), "{e}");
+    }
+}
