@@ -59,6 +59,11 @@ pub enum Command {
         after_help = "Examples:\n  drillstring verify\n  drillstring verify --json --out verification/"
     )]
     Verify(crate::commands::verify::VerifyArgs),
+    /// Laboratory rig of Appendix A: 1-DOF/2-DOF models against measured data, calibration.
+    #[command(
+        after_help = "Examples:\n  drillstring rig --model 1dof --data ../shared/data/lavi-rig-175/rig_175.csv --window 37:41 --out rig1\n  drillstring rig --model 2dof --data 175_completo_1.mat --calibrate --out rig2"
+    )]
+    Rig(crate::commands::rig::RigArgs),
 }
 
 /// Flags shared by every command that reads a case.
@@ -83,6 +88,9 @@ pub struct ConfigArgs {
     /// Validate this case file and print it resolved (SI units).
     #[arg(long, value_name = "FILE")]
     pub check: Option<PathBuf>,
+    /// The laboratory rig case of Appendix A instead of the drill-string case.
+    #[arg(long)]
+    pub rig: bool,
 }
 
 /// `drillstring modes`.

@@ -3,6 +3,7 @@
 mod config;
 pub mod mc;
 pub(crate) mod modes;
+pub mod rig;
 mod simulate;
 pub mod verify;
 
@@ -18,5 +19,6 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Simulate(args) => simulate::run(&args),
         Command::Mc(args) => mc::run(&args),
         Command::Verify(args) => verify::run(&args),
+        Command::Rig(args) => rig::run(&args),
     }
 }
