@@ -353,6 +353,9 @@ pub enum ProcessSettings {
     },
 }
 
+/// The SDE scheme names accepted by `stochastic.scheme` (see `stochastic::SchemeChoice`).
+pub const SCHEME_NAMES: [&str; 3] = ["exponential-implicit", "modified-heun", "euler-maruyama"];
+
 /// The process names accepted by `stochastic.process`.
 pub const PROCESS_NAMES: [&str; 2] = ["ou", "cp"];
 
@@ -853,6 +856,9 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
         "cp" => cp,
         other => return Err(name_error("stochastic.process", other, &PROCESS_NAMES)),
     };
+    if !SCHEME_NAMES.contains(&st.scheme.as_str()) {
+        return Err(name_error("stochastic.scheme", &st.scheme, &SCHEME_NAMES));
+    }
     let dt = pos("stochastic.dt", &st.dt, D::Time)?;
     let sto_duration = pos("stochastic.duration", &st.duration, D::Time)?;
     let sto_output = pos("stochastic.output_interval", &st.output_interval, D::Time)?;

@@ -4,6 +4,9 @@
 //! configuration → string model → modal reduction → bit–rock law and stochastic process →
 //! system → integrator → ensemble → statistics. Equation numbers refer to the dissertation
 //! "Stochastic modeling and simulation of the coupled axial-torsional vibration of a drill-string".
+//!
+//! The project README follows; its Rust example is compiled and run as a doctest.
+#![doc = include_str!("../../../README.md")]
 
 // Index loops mirror the matrix formulas of the text; iterator chains would hide them.
 #![allow(clippy::needless_range_loop)]

@@ -129,8 +129,7 @@ pub enum SchemeChoice {
     EulerMaruyama,
 }
 
-/// Scheme names accepted by `stochastic.scheme` and `--scheme`.
-pub const SCHEME_NAMES: [&str; 3] = ["exponential-implicit", "modified-heun", "euler-maruyama"];
+pub use crate::config::SCHEME_NAMES;
 
 impl SchemeChoice {
     /// Parses a scheme name.
