@@ -9,6 +9,15 @@ mod simulation;
 pub use modes::{ModalResults, render_modal_figures};
 pub use simulation::render_simulation_figures;
 
+use crate::plot::Series;
+
+/// Upper end of the spectra, Hz: stick-slip and its first harmonics (Figs 3.21, 3.31).
+const PSD_MAX_HZ: f64 = 2.0;
+/// Decades of PSD shown below the peak; deeper troughs carry no information at this scale.
+const PSD_DECADES: f64 = 7.0;
+/// Headroom above the data that keeps the top corners free for a legend or a label.
+const HEADROOM: f64 = 1.2;
+
 /// x label of every plot along the string.
 fn depth_axis() -> String {
     "Depth (m)".into()
@@ -17,6 +26,31 @@ fn depth_axis() -> String {
 /// x label of every time history.
 fn time_axis() -> String {
     "Time (s)".into()
+}
+
+fn bit_speed_axis() -> String {
+    "Bit speed (rad/s)".into()
+}
+
+fn torque_axis() -> String {
+    "Torque (kN m)".into()
+}
+
+/// A solid line in palette colour `color`; an empty `name` keeps it out of the legend.
+fn line(name: &str, x: Vec<f64>, y: Vec<f64>, color: usize) -> Series {
+    Series {
+        name: name.into(),
+        x,
+        y,
+        color: Some(color),
+        ..Series::default()
+    }
+}
+
+/// A range from 0 (a stuck bit, a slack string) to `headroom` times the largest value.
+fn from_zero(values: impl Iterator<Item = f64>, headroom: f64) -> (f64, f64) {
+    let top = values.filter(|v| v.is_finite()).fold(0.0, f64::max);
+    (0.0, if top > 0.0 { headroom * top } else { 1.0 })
 }
 
 /// SI to kilo-units (N → kN, N m → kN m), the scale drillers read.

@@ -2,7 +2,10 @@
 //! 3.23, 3.28, 3.29), the phase portrait (Fig 3.26), the bit–rock interaction graph (Fig 3.30)
 //! and the spectra of the bit speeds (Figs 3.21, 3.31).
 
-use super::{kilo, time_axis};
+use super::{
+    HEADROOM, PSD_DECADES, PSD_MAX_HZ, bit_speed_axis, from_zero, kilo, line, time_axis,
+    torque_axis,
+};
 use crate::plot::{Figure, Panel, Series, Style, render};
 use anyhow::Result;
 use drillstring::bit_rock::{BitRockLaw, law_from_settings};
@@ -16,10 +19,6 @@ use std::path::Path;
 /// Length of the time histories, s: the end of the run, where the response is steady, and short
 /// enough that each stick-slip cycle (about 6 s at 100 kN) stays readable.
 pub const HISTORY_S: f64 = 40.0;
-/// Upper end of the spectra, Hz: stick-slip and its first harmonics (Figs 3.21, 3.31).
-const PSD_MAX_HZ: f64 = 2.0;
-/// Decades of PSD shown below the peak; deeper troughs carry no information at this scale.
-const PSD_DECADES: f64 = 7.0;
 /// Points of the law's static TOB curve.
 const STATIC_CURVE_POINTS: usize = 200;
 /// Smallest upper end of the static TOB curve, in multiples of the top speed Ω.
@@ -100,29 +99,11 @@ impl<'a> History<'a> {
     }
 }
 
-fn line(name: &str, x: Vec<f64>, y: Vec<f64>, color: usize) -> Series {
-    Series {
-        name: name.into(),
-        x,
-        y,
-        color: Some(color),
-        ..Series::default()
-    }
-}
-
-/// Headroom above the data that keeps the top corners free for a legend or a label.
-const HEADROOM: f64 = 1.2;
 /// Headroom above the data of a panel without a legend.
 const MARGIN: f64 = 1.05;
 /// Smallest half-range, relative to the mean, of an axis that does not start at 0: a signal
 /// that is steady to many digits shows as a flat line rather than magnified round-off.
 const MIN_RELATIVE_HALF_RANGE: f64 = 0.02;
-
-/// A range from 0 (a stuck bit, a slack string) to `headroom` times the largest value.
-fn from_zero(values: impl Iterator<Item = f64>, headroom: f64) -> (f64, f64) {
-    let top = values.filter(|v| v.is_finite()).fold(0.0, f64::max);
-    (0.0, if top > 0.0 { headroom * top } else { 1.0 })
-}
 
 /// The data range with 5 % padding, widened to ±[`MIN_RELATIVE_HALF_RANGE`] of the mean when
 /// narrower.
@@ -145,14 +126,6 @@ fn at_least_relative(values: &[f64]) -> Option<(f64, f64)> {
     } else {
         None
     }
-}
-
-fn bit_speed_axis() -> String {
-    "Bit speed (rad/s)".into()
-}
-
-fn torque_axis() -> String {
-    "Torque (kN m)".into()
 }
 
 fn bit_speed(h: &History<'_>) -> Figure {
