@@ -136,6 +136,9 @@ pub enum Style {
     Line,
     /// Dashed line through the points.
     Dashed,
+    /// Solid line of half the usual width, for individual realizations drawn among ensemble
+    /// statistics without hiding them.
+    Thin,
     /// A filled circle at each point, no line.
     Markers,
     /// Staircase holding each value until the next x (step-post), as for an ECDF.
@@ -192,10 +195,6 @@ pub fn render(fig: &Figure, dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
 }
 
 /// Renders `h` to `dir/stem.png` and `dir/stem.svg` and returns both paths.
-#[allow(
-    dead_code,
-    reason = "the parameter-map command that draws heatmaps is wired in separately"
-)]
 pub fn render_heatmap(h: &Heatmap, dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
     write_both(&Drawing::Heatmap(h), dir, stem)
 }
@@ -969,6 +968,7 @@ fn draw_panel<DB: DrawingBackend>(
     };
     let to_px = |(x, y): (f64, f64)| chart.backend_coord(&(x, y));
     let stroke = px.u(2.0);
+    let thin_stroke = px.u(1.0);
     let mut occupied: Vec<(i32, i32)> = Vec::new();
     let mut legend: Vec<(String, Glyph)> = Vec::new();
 
@@ -1028,7 +1028,12 @@ fn draw_panel<DB: DrawingBackend>(
                 .collect();
             for piece in &pieces {
                 occupied.extend(sample_path(piece, px.i(6.0)));
-                draw_path(root, piece.clone(), series.style, c, stroke, px)?;
+                let width = if series.style == Style::Thin {
+                    thin_stroke
+                } else {
+                    stroke
+                };
+                draw_path(root, piece.clone(), series.style, c, width, px)?;
             }
             if series.style == Style::LineWithArrows {
                 draw_arrows(root, &pieces, c, px)?;
@@ -1446,7 +1451,8 @@ fn draw_legend<DB: DrawingBackend>(
                 .draw(&Circle::new(((sx0 + sx1) / 2, cy), px.u(3.5), c.filled()))
                 .map_err(drawing_error)?,
             Glyph::Series(style, c) => {
-                draw_path(root, vec![(sx0, cy), (sx1, cy)], style, c, px.u(2.0), px)?;
+                let width = px.u(if style == Style::Thin { 1.0 } else { 2.0 });
+                draw_path(root, vec![(sx0, cy), (sx1, cy)], style, c, width, px)?;
                 if style == Style::LineWithArrows {
                     let tip = (f64::from(sx1) - 2.0 * px.0, f64::from(cy));
                     root.draw(&arrowhead(tip, (1.0, 0.0), c, px))

@@ -2,6 +2,7 @@
 //! OU and/or coupled process — summary, envelopes, per-sample results.
 
 use crate::args::{BadInput, CaseArgs, case_table, quantity_flag, set_key};
+use crate::figures;
 use crate::output::{ensure_dir, print_json, write_json};
 use crate::progress;
 use crate::table::Table;
@@ -54,7 +55,7 @@ pub struct McArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
-    /// Write summary.json, envelopes.parquet, samples.parquet and plots here.
+    /// Write summary.json, envelopes.parquet, samples.parquet and figures (PNG and SVG) here.
     #[arg(long, value_name = "DIR")]
     pub out: Option<std::path::PathBuf>,
 }
@@ -202,6 +203,12 @@ pub struct Ensemble {
     pub stats: EnsembleStatistics,
     /// The summary written to summary.json.
     pub summary: ProcessSummary,
+    /// Output times of the traces, s (a failed sample's trace covers a prefix of them).
+    pub time: Vec<f64>,
+    /// Bit speed of the deterministic continuation (A4 ≡ a4m) at `time`, rad/s.
+    pub deterministic_bit_speed: Vec<f64>,
+    /// Mean cutting coefficient a4m of Eq (4.2), N rad.
+    pub mean_cutting_coefficient: f64,
 }
 
 /// Runs one process's ensemble with a progress bar.
@@ -219,7 +226,8 @@ pub fn run_ensemble(
     let samples = run_samples(&mc, 0..n, &|| bar.inc(1));
     let loop_time = loop_start.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    let stats = EnsembleStatistics::new(&samples, &mc.output_times());
+    let time = mc.output_times();
+    let stats = EnsembleStatistics::new(&samples, &time);
     let (steps, _) = mc.steps();
     let det = mc.deterministic_severity_pct;
     let conv = &stats.convergence;
@@ -268,6 +276,9 @@ pub fn run_ensemble(
         samples,
         stats,
         summary,
+        time,
+        deterministic_bit_speed: mc.deterministic_bit_speed,
+        mean_cutting_coefficient: case.stochastic.a4m,
     })
 }
 
@@ -386,6 +397,7 @@ pub fn write_outputs(dir: &Path, ensembles: &[Ensemble]) -> Result<()> {
     }
     envelopes_table(ensembles)?.write_parquet(&dir.join("envelopes.parquet"))?;
     samples_table(ensembles)?.write_parquet(&dir.join("samples.parquet"))?;
+    figures::render_ensemble_figures(ensembles, dir)?;
     write_json(&summary_path, &summary_map(ensembles))
 }
 

@@ -1,17 +1,20 @@
 //! Publication figures of the subcommands, built as declarative [`crate::plot::Figure`]s from
 //! results the library has already computed. The figures only arrange and convert units
 //! (kN, kN m, mm/rev) for display; they compute nothing the data files do not hold, except the
-//! spectra and the law's static curve, which come from library functions.
+//! spectra, spectrogram and the law's static curve, which come from library functions, and the
+//! per-speed-bin quantiles of TOB of the ensemble's bit–rock interaction graph.
 
+mod ensemble;
 mod modes;
 mod simulation;
 
+pub use ensemble::render_ensemble_figures;
 pub use modes::{ModalResults, render_modal_figures};
 pub use simulation::render_simulation_figures;
 
 use crate::plot::Series;
 
-/// Upper end of the spectra, Hz: stick-slip and its first harmonics (Figs 3.21, 3.31).
+/// Upper end of the spectra, Hz: stick-slip and its first harmonics (Figs 3.21, 3.31, 4.25).
 const PSD_MAX_HZ: f64 = 2.0;
 /// Decades of PSD shown below the peak; deeper troughs carry no information at this scale.
 const PSD_DECADES: f64 = 7.0;
@@ -61,6 +64,7 @@ fn kilo(v: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::commands::mc::{run_ensemble, selected_processes};
     use crate::commands::modes::{analyse, write_data};
     use drillstring::config::Case;
     use drillstring::simulate::{Model, simulate, summarize};
@@ -113,6 +117,42 @@ mod tests {
                 ("psd", "Frequency (Hz)"),
             ],
         );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn mc_writes_every_figure() {
+        let case = Case::from_toml(
+            "[stochastic]\nsamples = 3\nduration = 10\nwarmup = 20\npresimulation = 1\n",
+        )
+        .expect("case");
+        let ensembles: Vec<_> = selected_processes(&case, "both")
+            .expect("processes")
+            .iter()
+            .map(|(key, settings)| run_ensemble(&case, key, settings, true).expect("ensemble"))
+            .collect();
+        let dir = temp_dir("mc-figures");
+        render_ensemble_figures(&ensembles, &dir).expect("figures");
+        let mut stems = vec![
+            ("severity_ecdf".to_string(), "deterministic"),
+            ("convergence".to_string(), "Number of samples"),
+            (
+                "cutting_coefficient_spectrogram_cp".to_string(),
+                "Frequency (Hz)",
+            ),
+        ];
+        for p in ["ou", "cp"] {
+            stems.extend([
+                (format!("bit_speed_envelope_{p}"), "95 % envelope"),
+                (format!("axial_speed_envelope_{p}"), "mm/s"),
+                (format!("realization_{p}"), "Sample 0"),
+                (format!("tob_vs_speed_envelope_{p}"), "Torque on bit (kN m)"),
+                (format!("cutting_coefficient_{p}"), "a4m"),
+                (format!("psd_envelope_{p}"), "Frequency (Hz)"),
+            ]);
+        }
+        let stems: Vec<(&str, &str)> = stems.iter().map(|(s, l)| (s.as_str(), *l)).collect();
+        assert_figures(&dir, &stems);
         let _ = std::fs::remove_dir_all(&dir);
     }
 
