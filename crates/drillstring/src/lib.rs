@@ -7,7 +7,6 @@
 //!
 //! The project README follows; its Rust example is compiled and run as a doctest.
 #![doc = include_str!("../../../README.md")]
-
 // Index loops mirror the matrix formulas of the text; iterator chains would hide them.
 #![allow(clippy::needless_range_loop)]
 

@@ -441,14 +441,21 @@ impl ExponentialCoefficients {
             let Some(delta) = solve3(&jac, &r) else {
                 return Err(StepFailure::NoConvergence);
             };
-            // Converged when the next correction is below tolerance: keep the iterate whose load
-            // was just evaluated, so motion and load stay a consistent pair.
-            if (0..3).all(|k| delta[k].abs() <= NEWTON_TOLERANCE * scale[k]) {
-                converged = Some(l);
-                break;
-            }
             for k in 0..3 {
                 s[k] -= delta[k];
+            }
+            // Converged once the correction is below tolerance. The load is then linearized over
+            // that last correction, F(s − δ) ≈ F(s) − ∂F/∂s δ, which makes (s, F) satisfy the
+            // step's linear relation s = pred − G F exactly and differs from F(s) by O(|δ|²)
+            // (~10⁻¹⁶ relative): one law evaluation saved per step.
+            if (0..3).all(|k| delta[k].abs() <= NEWTON_TOLERANCE * scale[k]) {
+                let dot3 =
+                    |row: &[f64; 3]| row[0] * delta[0] + row[1] * delta[1] + row[2] * delta[2];
+                converged = Some(BitLoad {
+                    axial_force: l.axial_force - dot3(&df[0]),
+                    torque: l.torque - dot3(&df[1]),
+                });
+                break;
             }
         }
         let Some(load) = converged else {
@@ -477,7 +484,7 @@ impl ExponentialCoefficients {
 pub const MAX_NEWTON_ITERATIONS: usize = 30;
 
 /// Relative size of the last Newton correction at which the bit solve is converged.
-pub const NEWTON_TOLERANCE: f64 = 1e-11;
+pub const NEWTON_TOLERANCE: f64 = 1e-8;
 
 /// Solves a 3×3 system by Cramer's rule (the Newton matrix I + G ∂F/∂s is far from singular).
 #[inline]
