@@ -6,7 +6,7 @@
 //! by [`summarize`]; the cost is the weighted sum of squared misfits
 //!
 //! ```text
-//! J = 4 r_f² + 4 r_S² + r_T̄² + r_σT² + ι_T²                     (both models)
+//! J = (r_f/0.1)² + (r_S/0.2)² + r_T̄² + r_σT² + ι_T²           (both models)
 //!   + r_W̄² + r_σW² + ι_W²                                       (2-DOF only)
 //! r_x = (x_sim − x_meas)/x_meas,   ι = ι_sim − ι_meas
 //! ```
@@ -14,8 +14,13 @@
 //! with f the dominant stick-slip frequency, S the stick-slip severity (Eq 3.44), T̄/σT and
 //! W̄/σW the mean and standard deviation of TOB and WOB, and ι the loop-shape indices of
 //! [`super::SignalSummary`] (signed loop area per cycle over 2π σ_w σ_y, in [−1, 1] for an
-//! ellipse), so that a loop turning the wrong way costs up to 4. Frequency and severity weigh
-//! four times the rest because they are what Appendix A compares first (Figs A.8b, A.10). The
+//! ellipse), so that a loop turning the wrong way costs up to 4. Frequency and severity are what
+//! Appendix A compares first (Figs A.8b, A.10) and what the acceptance of a calibration judges
+//! (f within 5 %, S within 10 %): each is scaled by twice its tolerance, so a frequency 10 % off
+//! costs as much as a TOB spread 100 % off. A lumped model cannot match every feature at once
+//! (the 1-DOF model's TOB spread stays below the rig's at the rig's frequency); with the weights
+//! at 4 the fit of run 175 gave away 4.6 % of frequency for a better σT, too near the 5 % edge.
+//! The
 //! misfit of features rather than of time histories is deliberate: the model and the rig start
 //! from different states, so their stick-slip cycles are not in phase, and a point-by-point
 //! misfit would reward a model that does not oscillate at all.
@@ -104,11 +109,17 @@ pub fn with_parameters(case: &RigCase, p: &[f64]) -> RigCase {
     c
 }
 
+/// Weight of the squared relative frequency misfit, 1/(2 × 5 %)² (module docs).
+pub const FREQUENCY_WEIGHT: f64 = 100.0;
+/// Weight of the squared relative stick-slip severity misfit, 1/(2 × 10 %)² (module docs).
+pub const SEVERITY_WEIGHT: f64 = 25.0;
+
 /// The misfit J of the module docs between a simulated and a measured summary.
 pub fn misfit(kind: RigModelKind, sim: &SignalSummary, meas: &SignalSummary) -> f64 {
     let rel = |s: f64, m: f64| (s - m) / m;
-    let mut j = 4.0 * rel(sim.dominant_frequency_hz, meas.dominant_frequency_hz).powi(2)
-        + 4.0 * rel(sim.stick_slip_severity_pct, meas.stick_slip_severity_pct).powi(2)
+    let mut j = FREQUENCY_WEIGHT
+        * rel(sim.dominant_frequency_hz, meas.dominant_frequency_hz).powi(2)
+        + SEVERITY_WEIGHT * rel(sim.stick_slip_severity_pct, meas.stick_slip_severity_pct).powi(2)
         + rel(sim.mean_torque_on_bit_n_m, meas.mean_torque_on_bit_n_m).powi(2)
         + rel(sim.std_torque_on_bit_n_m, meas.std_torque_on_bit_n_m).powi(2)
         + (sim.torque_loop_index - meas.torque_loop_index).powi(2);
@@ -383,9 +394,9 @@ mod tests {
     fn misfit_vanishes_at_the_measurement_and_punishes_a_reversed_loop() {
         let m = summary(2.7, -0.3);
         assert_eq!(misfit(RigModelKind::TwoDof, &m, &m), 0.0);
-        // 5 % off in frequency costs 4 × 0.05²; the loop turning the other way costs 0.6².
+        // 5 % off in frequency costs 100 × 0.05²; the loop turning the other way costs 0.6².
         let f = misfit(RigModelKind::TwoDof, &summary(2.835, -0.3), &m);
-        assert!((f - 0.01).abs() < 1e-12, "{f}");
+        assert!((f - 0.25).abs() < 1e-12, "{f}");
         let l = misfit(RigModelKind::OneDof, &summary(2.7, 0.3), &m);
         assert!((l - 0.36).abs() < 1e-12, "{l}");
         let nan = misfit(RigModelKind::OneDof, &summary(f64::NAN, 0.3), &m);

@@ -926,31 +926,56 @@ mod tests {
         );
     }
 
+    /// Minimum bit speed over Ω in a simulated window.
+    fn min_speed_ratio(run: &RigRun) -> f64 {
+        let min = run
+            .signals
+            .bit_speed
+            .iter()
+            .copied()
+            .fold(f64::MAX, f64::min);
+        min / run.signals.top_speed[0]
+    }
+
+    /// The dissertation's parameters near the rig's frequency (√(k_t/I)/2π ≈ 2.94 Hz, run 175
+    /// 2.70 Hz). Stick-slip is "severe" in the dissertation for S_ss > 50 % (Section 3.5).
+    ///
+    /// - 1-DOF, Fig A.7: S_ss ≈ 117 % and the bit stops once per cycle: stick-slip.
+    /// - 2-DOF, Fig A.12: S_ss ≈ 69 %, severe by that definition, though the bit does not stop.
+    /// - 2-DOF, Fig A.9: S_ss ≈ 50 % (49.7 % here), the bit slowing to about half of Ω and never
+    ///   sticking: a torsional oscillation at the stick-slip frequency, **not** stick-slip by the
+    ///   dissertation's own threshold, although Appendix A calls its amplitude "compatible with
+    ///   experimental results" (run 105's severity is not given; run 175's is 117 %). This test
+    ///   pins that rather than pass it off as stick-slip.
     #[test]
     fn both_models_stick_slip_near_the_rig_frequency_with_the_dissertation_parameters() {
-        for toml in [
-            "[rig]\nmodel = \"1dof\"",
-            "[rig]\nmodel = \"2dof\"",
-            "[rig]\nmodel = \"2dof\"\n[two_dof]\npreset = \"fig-a12\"",
-        ] {
-            let (run, s) = run(toml);
+        let near_3_hz = |s: &SignalSummary, what: &str| {
             assert!(
-                s.dominant_frequency_hz > 2.4 && s.dominant_frequency_hz < 3.1,
-                "{toml}: {s:?}"
+                s.dominant_frequency_hz > 2.5 && s.dominant_frequency_hz < 3.1,
+                "{what}: {s:?}"
             );
-            assert!(s.stick_slip_severity_pct > 40.0, "{toml}: {s:?}");
-            // The 1-DOF bit nearly stops once per cycle (Fig A.7); with Fig A.9's coefficients
-            // the 2-DOF bit slows to about half of Ω (S_ss ≈ 50 %).
-            let min = run
-                .signals
-                .bit_speed
-                .iter()
-                .copied()
-                .fold(f64::MAX, f64::min);
-            if toml.contains("1dof") {
-                assert!(min < 0.2 * 8.59, "{toml}: min bit speed {min}");
-            }
-        }
+        };
+        let (one, s) = run("[rig]\nmodel = \"1dof\"");
+        near_3_hz(&s, "1dof");
+        assert!(s.stick_slip_severity_pct > 100.0, "1dof: {s:?}");
+        assert!(
+            min_speed_ratio(&one) < 0.1,
+            "1dof: {}",
+            min_speed_ratio(&one)
+        );
+
+        let (_, s) = run("[rig]\nmodel = \"2dof\"\n[two_dof]\npreset = \"fig-a12\"");
+        near_3_hz(&s, "2dof fig-a12");
+        assert!(s.stick_slip_severity_pct > 60.0, "2dof fig-a12: {s:?}");
+
+        let (one, s) = run("[rig]\nmodel = \"2dof\"");
+        near_3_hz(&s, "2dof fig-a9");
+        assert!(
+            s.stick_slip_severity_pct > 45.0 && s.stick_slip_severity_pct < 52.0,
+            "2dof fig-a9: {s:?}"
+        );
+        let ratio = min_speed_ratio(&one);
+        assert!(ratio > 0.3 && ratio < 0.7, "2dof fig-a9: min/Ω = {ratio}");
     }
 
     #[test]

@@ -44,7 +44,14 @@ pub struct TwoDofLaw {
 }
 
 impl TwoDofLaw {
-    /// The calibration of Figs A.9–A.11, with H̄0 and h of Table A.1.
+    /// The calibration of Figs A.9–A.11, with H̄0 and h of Table A.1, and a2 = 5e-6
+    /// m/(N s) rather than the printed 5e6 (see the type's docs).
+    ///
+    /// **What it gives** at Ω = 82 RPM over 37–41 s (10 Hz low-pass): a bit-speed oscillation
+    /// at 2.73 Hz (run 175: 2.70 Hz) with S_ss ≈ 50 % (49.7 %), the bit slowing to about half
+    /// of Ω and never stopping. That is not stick-slip by the dissertation's definition (severe
+    /// for S_ss > 50 %, Section 3.5), and well below run 175's 117 %; the mean TOB (0.95 N m) is
+    /// less than half the measured 2.11 N m. `--calibrate` reaches run 175's severity.
     pub fn fig_a9() -> Self {
         TwoDofLaw {
             a1: 0.0026,
@@ -58,7 +65,8 @@ impl TwoDofLaw {
         }
     }
 
-    /// The calibration of Figs A.12–A.13, with H̄0 and h of Table A.1.
+    /// The calibration of Figs A.12–A.13, with H̄0 and h of Table A.1: S_ss ≈ 69 % at 2.74 Hz
+    /// (severe by the 50 % threshold, the bit still not stopping).
     pub fn fig_a12() -> Self {
         TwoDofLaw {
             a1: 0.0011,
