@@ -34,7 +34,7 @@ pub struct RigArgs {
     /// Fit the law's parameters (and H̄0, h for 2dof) to the measured window.
     #[arg(long)]
     pub calibrate: bool,
-    /// Write summary.json, signals.csv and plots here.
+    /// Write summary.json, signals.csv, signals.parquet and plots here.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
 }
@@ -207,7 +207,7 @@ fn report(fit: &Calibration, wall: f64) -> CalibrationReport {
         .collect();
     CalibrationReport {
         optimizer: "argmin Nelder–Mead, log-scaled box, multi-start",
-        cost: "4 r_f² + 4 r_S² + r_T̄² + r_σT² + ι_T² (+ r_W̄² + r_σW² + ι_W² for 2dof)",
+        cost: "100 r_f² + 25 r_S² + r_T̄² + r_σT² + ι_T² (+ r_W̄² + r_σW² + ι_W² for 2dof)",
         initial_cost: fit.initial_cost,
         fitted_cost: fit.fitted_cost,
         evaluations: n,
@@ -298,10 +298,12 @@ fn write_outputs(dir: &Path, r: &RigReport, measured: Option<&RigSignals>) -> Re
     if let Some(m) = measured {
         curves.push(("measured", m, Style::Line, 0));
     }
-    curves.push(("simulated", &r.simulated.signals, Style::Dashed, 1));
+    // The dashed configured-parameter curve is drawn last, so it stays visible where a
+    // calibration barely moved it (1-DOF on run 175).
     if let Some(c) = &r.calibrated {
         curves.push(("calibrated", &c.signals, Style::Line, 2));
     }
+    curves.push(("simulated", &r.simulated.signals, Style::Dashed, 1));
     let mut table = Table::new();
     for (name, s, _, _) in &curves {
         table = table
@@ -311,26 +313,45 @@ fn write_outputs(dir: &Path, r: &RigReport, measured: Option<&RigSignals>) -> Re
             .f64(format!("{name}_weight_on_bit_n"), s.weight_on_bit.clone())?;
     }
     table.write_csv(&dir.join("signals.csv"))?;
+    table.write_parquet(&dir.join("signals.parquet"))?;
 
     let step = 5;
-    let panel = |label: &str, f: &dyn Fn(&RigSignals) -> Vec<f64>| Panel {
-        x_label: "Time t (s)".into(),
-        y_label: label.into(),
-        series: curves
+    // One legend, in the top panel, which gets headroom above the data for it; the other panels
+    // draw the same curves in the same colours and dashes (otherwise every corner of the WOB
+    // panel has data and the legend covers some).
+    let panel = |label: &str, legend: bool, f: &dyn Fn(&RigSignals) -> Vec<f64>| {
+        let series: Vec<Series> = curves
             .iter()
-            .map(|(n, s, st, c)| series(n, &thin(&s.time, step), &thin(&f(s), step), *st, *c))
-            .collect(),
-        ..Panel::default()
+            .map(|(n, s, st, c)| {
+                let name = if legend { *n } else { "" };
+                series(name, &thin(&s.time, step), &thin(&f(s), step), *st, *c)
+            })
+            .collect();
+        let y_range = legend.then(|| {
+            let (lo, hi) = series
+                .iter()
+                .flat_map(|s| s.y.iter().copied())
+                .fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)));
+            let span = (hi - lo).max(1e-9);
+            (lo - 0.05 * span, hi + 0.75 * span)
+        });
+        Panel {
+            x_label: "Time t (s)".into(),
+            y_label: label.into(),
+            series,
+            y_range,
+            ..Panel::default()
+        }
     };
     let history = Figure {
         panels: vec![
-            panel("Bit speed (RPM)", &|s| {
+            panel("Bit speed (RPM)", true, &|s| {
                 s.bit_speed.iter().map(|w| w * rpm).collect()
             }),
-            panel("TOB (N m)", &|s| s.torque_on_bit.clone()),
-            panel("WOB (N)", &|s| s.weight_on_bit.clone()),
+            panel("TOB (N m)", false, &|s| s.torque_on_bit.clone()),
+            panel("WOB (N)", false, &|s| s.weight_on_bit.clone()),
         ],
-        height: 800,
+        height: 900,
         ..Figure::default()
     };
     render(&history, dir, "timeseries")?;
@@ -364,18 +385,27 @@ fn write_outputs(dir: &Path, r: &RigReport, measured: Option<&RigSignals>) -> Re
     };
     render_separate(&loops, dir, "loops")?;
 
+    let psd_series: Vec<Series> = curves
+        .iter()
+        .map(|(n, s, st, c)| {
+            let p = welch_psd(&s.bit_speed, s.sample_rate_hz(), s.bit_speed.len());
+            let keep = p.frequency_hz.iter().take_while(|&&f| f <= 15.0).count();
+            series(n, &p.frequency_hz[..keep], &p.power[..keep], *st, *c)
+        })
+        .collect();
+    // Eight decades below the highest peak: a noise-free simulation's floor would otherwise
+    // stretch the axis over twenty and squash the measured spectrum.
+    let peak = psd_series
+        .iter()
+        .flat_map(|s| s.y.iter().copied())
+        .filter(|v| v.is_finite())
+        .fold(0.0_f64, f64::max);
     let psd = Figure {
         panels: vec![Panel {
             x_label: "Frequency (Hz)".into(),
             y_label: "PSD of bit speed ((rad/s)²/Hz)".into(),
-            series: curves
-                .iter()
-                .map(|(n, s, st, c)| {
-                    let p = welch_psd(&s.bit_speed, s.sample_rate_hz(), s.bit_speed.len());
-                    let keep = p.frequency_hz.iter().take_while(|&&f| f <= 15.0).count();
-                    series(n, &p.frequency_hz[..keep], &p.power[..keep], *st, *c)
-                })
-                .collect(),
+            series: psd_series,
+            y_range: (peak > 0.0).then_some((peak * 1e-8, peak * 3.0)),
             log_y: true,
             ..Panel::default()
         }],
