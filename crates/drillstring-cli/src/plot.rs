@@ -1026,6 +1026,9 @@ fn draw_panel<DB: DrawingBackend>(
                 .into_iter()
                 .map(|piece| piece.into_iter().map(to_px).collect())
                 .collect();
+            // Only a whole series that never moves is a steady state; a short run left over by
+            // clipping at the border is just a short line.
+            let whole = pieces.len() == 1;
             for piece in &pieces {
                 occupied.extend(sample_path(piece, px.i(6.0)));
                 let width = if series.style == Style::Thin {
@@ -1033,7 +1036,7 @@ fn draw_panel<DB: DrawingBackend>(
                 } else {
                     stroke
                 };
-                draw_path(root, piece.clone(), series.style, c, width, px)?;
+                draw_path(root, piece.clone(), series.style, c, width, px, whole)?;
             }
             if series.style == Style::LineWithArrows {
                 draw_arrows(root, &pieces, c, px)?;
@@ -1073,6 +1076,7 @@ fn series_points(s: &Series, x_axis: &Axis, y_axis: &Axis) -> Vec<Option<(f64, f
     }
 }
 
+#[allow(clippy::too_many_arguments)] // one drawing primitive: where, what, how
 fn draw_path<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     pixels: Vec<(i32, i32)>,
@@ -1080,6 +1084,7 @@ fn draw_path<DB: DrawingBackend>(
     c: RGBColor,
     stroke: u32,
     px: Px,
+    whole_series: bool,
 ) -> Result<()> {
     let shape = c.stroke_width(stroke);
     let pixels = thin_path(pixels, f64::from(stroke) / 2.0);
@@ -1090,7 +1095,7 @@ fn draw_path<DB: DrawingBackend>(
     }
     // A line that stays within one stroke width (a steady state in a phase portrait) would
     // vanish: it is drawn as the dot it is, the size of a marker.
-    if let [first, .., last] = pixels.as_slice() {
+    if let ([first, .., last], true) = (pixels.as_slice(), whole_series) {
         let extent = pixels
             .iter()
             .map(|p| f64::from(p.0 - first.0).hypot(f64::from(p.1 - first.1)))
@@ -1452,7 +1457,7 @@ fn draw_legend<DB: DrawingBackend>(
                 .map_err(drawing_error)?,
             Glyph::Series(style, c) => {
                 let width = px.u(if style == Style::Thin { 1.0 } else { 2.0 });
-                draw_path(root, vec![(sx0, cy), (sx1, cy)], style, c, width, px)?;
+                draw_path(root, vec![(sx0, cy), (sx1, cy)], style, c, width, px, false)?;
                 if style == Style::LineWithArrows {
                     let tip = (f64::from(sx1) - 2.0 * px.0, f64::from(cy));
                     root.draw(&arrowhead(tip, (1.0, 0.0), c, px))

@@ -137,29 +137,19 @@ pub fn run_placeholder(args: &RunArgs) -> Result<()> {
     Ok(())
 }
 
-/// Mesh sizes (drill-pipe elements, BHA elements) of the convergence study of Fig 3.5: the
-/// default 2:1 split refined from 12 to 96 elements in all.
-pub const CONVERGENCE_MESHES: [(usize, usize); 8] = [
-    (8, 4),
-    (12, 6),
-    (16, 8),
-    (20, 10),
-    (24, 12),
-    (32, 16),
-    (48, 24),
-    (64, 32),
-];
+/// Mesh refinement levels of the convergence study of Fig 3.5: level k gives every section
+/// round(n·k/16) elements (n its element count in the case), so level 16 is the case's own mesh
+/// (32 + 16 elements by default) and consecutive levels differ by one BHA element.
+pub const CONVERGENCE_LEVELS: std::ops::RangeInclusive<usize> = 10..=32;
 
-/// The 20th flexible natural frequency for each mesh of [`CONVERGENCE_MESHES`] (Fig 3.5), with
-/// the relative change from the previous mesh. Meshes apply to the first and last section.
+/// The 20th flexible natural frequency for each level of [`CONVERGENCE_LEVELS`] (Fig 3.5), with
+/// the relative change from the previous level, as the dissertation measures it.
 pub fn mesh_convergence(case: &Case) -> Vec<(usize, f64, f64)> {
     let mut rows: Vec<(usize, f64, f64)> = Vec::new();
-    for (dp, bha) in CONVERGENCE_MESHES {
+    for k in CONVERGENCE_LEVELS {
         let mut c = case.clone();
-        let last = c.sections.len() - 1;
-        c.sections[0].elements = dp;
-        if last > 0 {
-            c.sections[last].elements = bha;
+        for s in &mut c.sections {
+            s.elements = ((s.elements * k) as f64 / 16.0).round().max(1.0) as usize;
         }
         let fe = FeModel::new(&c);
         let modes = ModalAnalysis::new(&Constrained::new(&fe, false));
@@ -253,4 +243,25 @@ pub fn write_data(
         },
         dir,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_20th_frequency_converges_like_fig_3_5() {
+        let rows = mesh_convergence(&Case::default());
+        let at_48 = rows
+            .iter()
+            .find(|r| r.0 == 48)
+            .expect("the case mesh is a level");
+        // The dissertation reports a relative change of about 0.5 % at 48 elements.
+        assert!(at_48.2 < 0.01, "{at_48:?}");
+        // Refinement keeps lowering the (over-estimated) frequency, ever more slowly.
+        for pair in rows.windows(2).skip(1) {
+            assert!(pair[1].1 < pair[0].1, "{pair:?}");
+            assert!(pair[1].2 < pair[0].2 * 1.01, "{pair:?}");
+        }
+    }
 }
