@@ -23,11 +23,17 @@ pub fn run(args: &ConfigArgs) -> Result<()> {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .map_err(|e| BadInput(format!("cannot read case file {}: {e}", path.display())))?;
-            let case = Case::from_toml(&text).map_err(|e| {
-                anyhow::Error::new(e).context(format!("in case file {}", path.display()))
-            })?;
-            println!("# {} is valid. Resolved values (SI units):", path.display());
-            println!("{case:#?}");
+            let context = || format!("in case file {}", path.display());
+            let table =
+                Case::merged_table(&text).map_err(|e| anyhow::Error::new(e).context(context()))?;
+            Case::from_table(table.clone())
+                .map_err(|e| anyhow::Error::new(e).context(context()))?;
+            // The complete case as it will run: the file merged over the defaults.
+            println!(
+                "# {} is valid. The complete case it describes:",
+                path.display()
+            );
+            print!("{}", toml::to_string(&table)?);
         }
     }
     Ok(())
