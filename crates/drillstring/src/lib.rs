@@ -21,6 +21,7 @@ pub mod sde;
 pub mod simulate;
 pub mod stats;
 pub mod stochastic;
+pub mod study;
 pub mod system;
 pub mod test_models;
 pub mod units;
