@@ -4,6 +4,7 @@
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use drillstring::config::{Case, ConfigError};
+use drillstring::study::StudyError;
 use drillstring::units::{Dimension, parse_quantity};
 use std::path::{Path, PathBuf};
 
@@ -15,7 +16,7 @@ pub struct BadInput(pub String);
 /// Whether an error is the user's input (exit code 2) rather than a failed run (exit code 1).
 pub fn is_bad_input(err: &anyhow::Error) -> bool {
     err.chain()
-        .any(|e| e.is::<BadInput>() || e.is::<ConfigError>())
+        .any(|e| e.is::<BadInput>() || e.is::<ConfigError>() || e.is::<StudyError>())
 }
 
 /// Simulate the coupled axial–torsional vibration of a drill-string (stick-slip),
@@ -59,6 +60,18 @@ pub enum Command {
         after_help = "Examples:\n  drillstring verify\n  drillstring verify --json --out verification/"
     )]
     Verify(crate::commands::verify::VerifyArgs),
+    /// Stability map: stick-slip severity over a W̄ob × Ω grid (Figs 3.32/3.33); with
+    /// --samples an ensemble at every point (Fig 4.31). Rerun into the same --out to resume.
+    #[command(
+        after_help = "Examples:\n  drillstring map --wob 60:120:13 --rpm 60:140:9 --out map\n  drillstring map --config damped.toml --out map-damped\n  drillstring map --wob 60:110:11 --rpm 95.5 --samples 100 --process both --out map-mc"
+    )]
+    Map(crate::commands::map::MapArgs),
+    /// Parameter sweep: the case for each value (or the product of values) of any config keys,
+    /// with comparison plots (Figs 3.35–3.41, 4.33–4.35).
+    #[command(
+        after_help = "Examples:\n  drillstring sweep --set damping.alpha=0.1,0.4 --set damping.beta=8e-5,0.008 --zip\n  drillstring sweep --set bit_rock.tucker_wang.b4=7.63e6,9.537e6,11.44e6 --out sweep-b4\n  drillstring sweep --set stochastic.process=ou,cp --set operation.weight_on_bit=68kN,100kN --samples 200"
+    )]
+    Sweep(crate::commands::sweep::SweepArgs),
 }
 
 /// Flags shared by every command that reads a case.

@@ -192,10 +192,6 @@ pub fn render(fig: &Figure, dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
 }
 
 /// Renders `h` to `dir/stem.png` and `dir/stem.svg` and returns both paths.
-#[allow(
-    dead_code,
-    reason = "the parameter-map command that draws heatmaps is wired in separately"
-)]
 pub fn render_heatmap(h: &Heatmap, dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
     write_both(&Drawing::Heatmap(h), dir, stem)
 }

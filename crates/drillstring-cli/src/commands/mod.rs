@@ -1,9 +1,12 @@
 //! One module per subcommand; each turns parsed flags into a library call and writes results.
 
 mod config;
+pub mod grid_runner;
+pub mod map;
 pub mod mc;
 pub(crate) mod modes;
 mod simulate;
+pub mod sweep;
 pub mod verify;
 
 use crate::args::{Cli, Command};
@@ -18,5 +21,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Simulate(args) => simulate::run(&args),
         Command::Mc(args) => mc::run(&args),
         Command::Verify(args) => verify::run(&args),
+        Command::Map(args) => map::run(&args),
+        Command::Sweep(args) => sweep::run(&args),
     }
 }

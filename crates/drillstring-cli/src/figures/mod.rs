@@ -5,9 +5,11 @@
 
 mod modes;
 mod simulation;
+mod study;
 
 pub use modes::{ModalResults, render_modal_figures};
 pub use simulation::render_simulation_figures;
+pub use study::{MapData, SweepData, render_map_figures, render_sweep_figures};
 
 /// x label of every plot along the string.
 fn depth_axis() -> String {

@@ -1,0 +1,400 @@
+//! Runs the points of a study for `map` and `sweep`: in parallel or one after another, each
+//! point's result written the moment it is done, and finished points reused on a rerun.
+//!
+//! Every point has one file, `DIR/points/<key>.json`, where `<key>` is the library's
+//! [`stable_key`] of what is computed and the point's full case. A file is written atomically,
+//! so it is either absent or complete; a rerun of the same command reuses every point whose file
+//! holds the same kind and the same case text and runs only the others, so an interrupted study
+//! loses nothing but the points in flight. To rerun a point, delete its file.
+
+use crate::commands::mc::run_ensemble;
+use crate::output::ensure_dir;
+use crate::progress;
+use crate::table::atomic_write;
+use anyhow::{Context, Result};
+use drillstring::config::{Case, ProcessSettings};
+use drillstring::simulate::{Model, simulate, summarize};
+use drillstring::study::{
+    SEVERE_STICK_SLIP_PCT, StudyPoint, canonical_text, stable_key, value_label,
+};
+use rayon::prelude::*;
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+
+/// The result of one point: named scalars and named series, in a fixed order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// "complete", or "failed: <reason>" for a run that stopped (its scalars are NaN).
+    pub status: String,
+    /// Named values, e.g. ("stick_slip_severity_pct", 112.3).
+    pub scalars: Vec<(String, f64)>,
+    /// Named series, e.g. the bit speed over the window for overlays.
+    pub series: Vec<(String, Vec<f64>)>,
+}
+
+impl Outcome {
+    /// A completed point.
+    pub fn complete(scalars: Vec<(String, f64)>, series: Vec<(String, Vec<f64>)>) -> Outcome {
+        Outcome {
+            status: "complete".into(),
+            scalars,
+            series,
+        }
+    }
+
+    /// A point whose run failed: every named scalar NaN, no series.
+    pub fn failed(reason: &str, names: &[&str]) -> Outcome {
+        Outcome {
+            status: format!("failed: {reason}"),
+            scalars: names.iter().map(|n| (n.to_string(), f64::NAN)).collect(),
+            series: Vec::new(),
+        }
+    }
+
+    /// Whether the point's run completed.
+    pub fn is_complete(&self) -> bool {
+        self.status == "complete"
+    }
+
+    /// A scalar by name; NaN when absent.
+    pub fn scalar(&self, name: &str) -> f64 {
+        self.scalars
+            .iter()
+            .find(|(n, _)| n == name)
+            .map_or(f64::NAN, |(_, v)| *v)
+    }
+
+    /// A series by name; empty when absent.
+    pub fn series(&self, name: &str) -> &[f64] {
+        self.series
+            .iter()
+            .find(|(n, _)| n == name)
+            .map_or(&[], |(_, v)| v.as_slice())
+    }
+
+    fn to_json(&self) -> Value {
+        json!({
+            "status": self.status,
+            "scalars": self.scalars.iter().map(|(n, v)| json!([n, number(*v)])).collect::<Vec<_>>(),
+            "series": self.series.iter()
+                .map(|(n, v)| json!([n, v.iter().map(|x| number(*x)).collect::<Vec<_>>()]))
+                .collect::<Vec<_>>(),
+        })
+    }
+
+    fn from_json(value: &Value) -> Option<Outcome> {
+        let pairs = |key: &str| value.get(key)?.as_array().cloned();
+        let named = |pair: &Value| -> Option<(String, Value)> {
+            let p = pair.as_array()?;
+            Some((p.first()?.as_str()?.to_string(), p.get(1)?.clone()))
+        };
+        let scalars = pairs("scalars")?
+            .iter()
+            .map(|p| {
+                let (n, v) = named(p)?;
+                Some((n, real(&v)?))
+            })
+            .collect::<Option<Vec<_>>>()?;
+        let series = pairs("series")?
+            .iter()
+            .map(|p| {
+                let (n, v) = named(p)?;
+                let values = v.as_array()?.iter().map(real).collect::<Option<Vec<_>>>()?;
+                Some((n, values))
+            })
+            .collect::<Option<Vec<_>>>()?;
+        Some(Outcome {
+            status: value.get("status")?.as_str()?.to_string(),
+            scalars,
+            series,
+        })
+    }
+}
+
+/// JSON has no NaN or infinity: those are written as strings so they read back exactly (a
+/// finite f64 is written in its shortest round-trip form).
+fn number(x: f64) -> Value {
+    if x.is_finite() {
+        json!(x)
+    } else {
+        json!(x.to_string())
+    }
+}
+
+fn real(v: &Value) -> Option<f64> {
+    match v {
+        Value::Number(n) => n.as_f64(),
+        Value::String(s) => s.parse().ok(),
+        _ => None,
+    }
+}
+
+/// Whether points run concurrently (one short run each) or one at a time (each point already
+/// parallel inside, like an ensemble over samples).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Schedule {
+    /// Points in parallel on rayon's pool.
+    Parallel,
+    /// One point after another.
+    Sequential,
+}
+
+/// The outcomes of a study in grid order, and how many points this invocation ran.
+#[derive(Debug)]
+pub struct GridRun {
+    /// One outcome per point, in grid order.
+    pub outcomes: Vec<Outcome>,
+    /// Points run now.
+    pub ran: usize,
+    /// Points reused from an earlier run.
+    pub reused: usize,
+    /// Wall time of the points run now, s.
+    pub wall_time_s: f64,
+}
+
+/// Runs every point of `points` not already finished in `dir/points/`, writing each result as
+/// soon as it is done. `kind` names what `run` computes (it is part of each point's key).
+pub fn run_grid(
+    dir: &Path,
+    kind: &str,
+    points: &[StudyPoint],
+    schedule: Schedule,
+    quiet: bool,
+    run: &(dyn Fn(&StudyPoint) -> Outcome + Sync),
+) -> Result<GridRun> {
+    let folder = dir.join("points");
+    ensure_dir(dir)?;
+    ensure_dir(&folder)?;
+    let jobs: Vec<Job> = points.iter().map(|p| Job::new(&folder, kind, p)).collect();
+    let finished: Vec<Option<Outcome>> = jobs.iter().map(Job::finished).collect();
+    let reused = finished.iter().filter(|f| f.is_some()).count();
+    let bar = progress::bar(
+        points.len() as u64,
+        &format!("{kind} points"),
+        "points",
+        quiet,
+    );
+    bar.inc(reused as u64);
+    let start = std::time::Instant::now();
+    let one = |(job, done): (&Job, Option<Outcome>)| -> Result<Outcome> {
+        if let Some(outcome) = done {
+            return Ok(outcome);
+        }
+        let outcome = run(job.point);
+        job.write(&outcome)?;
+        bar.inc(1);
+        Ok(outcome)
+    };
+    let work = jobs.iter().zip(finished);
+    let outcomes = match schedule {
+        Schedule::Parallel => work
+            .collect::<Vec<_>>()
+            .into_par_iter()
+            .map(one)
+            .collect::<Result<Vec<_>>>()?,
+        Schedule::Sequential => work.map(one).collect::<Result<Vec<_>>>()?,
+    };
+    bar.finish_and_clear();
+    Ok(GridRun {
+        outcomes,
+        ran: points.len() - reused,
+        reused,
+        wall_time_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// One point with its file.
+struct Job<'a> {
+    point: &'a StudyPoint,
+    kind: &'a str,
+    path: PathBuf,
+    case_text: String,
+}
+
+impl<'a> Job<'a> {
+    fn new(folder: &Path, kind: &'a str, point: &'a StudyPoint) -> Job<'a> {
+        let key = stable_key(kind, &point.table);
+        Job {
+            point,
+            kind,
+            path: folder.join(format!("{key}.json")),
+            case_text: canonical_text(&point.table),
+        }
+    }
+
+    /// The stored outcome if the file exists and was computed for this very case; an unreadable
+    /// or different file means the point runs again (and its file is replaced).
+    fn finished(&self) -> Option<Outcome> {
+        let text = std::fs::read_to_string(&self.path).ok()?;
+        let value: Value = serde_json::from_str(&text).ok()?;
+        let same = value.get("kind")?.as_str()? == self.kind
+            && value.get("case")?.as_str()? == self.case_text;
+        same.then(|| Outcome::from_json(value.get("outcome")?))
+            .flatten()
+    }
+
+    fn write(&self, outcome: &Outcome) -> Result<()> {
+        let record = json!({
+            "kind": self.kind,
+            "index": self.point.index,
+            "coordinates": self.point.coordinates.iter()
+                .map(|(k, v)| json!([k, value_label(v)]))
+                .collect::<Vec<_>>(),
+            "case": self.case_text,
+            "outcome": outcome.to_json(),
+        });
+        let mut text = serde_json::to_string(&record)?;
+        text.push('\n');
+        atomic_write(&self.path, text.as_bytes())
+            .with_context(|| format!("cannot write {}", self.path.display()))
+    }
+}
+
+/// Scalars of a deterministic point, in column order.
+pub const DETERMINISTIC_SCALARS: [&str; 6] = [
+    "stick_slip_severity_pct",
+    "dominant_frequency_hz",
+    "rop_m_per_h",
+    "max_bit_speed_over_top",
+    "stuck_fraction",
+    "solver_steps",
+];
+
+/// One deterministic run of the point's case (Section 3.6) summarized over its window; with
+/// `keep_bit_speed` also the window's time and bit speed, for overlays.
+pub fn deterministic_outcome(case: &Case, keep_bit_speed: bool) -> Outcome {
+    let sim = match simulate(&Model::new(case), &mut |_| {}) {
+        Ok(sim) => sim,
+        Err(e) => return Outcome::failed(&e.to_string(), &DETERMINISTIC_SCALARS),
+    };
+    let s = summarize(
+        &sim.observations,
+        case.operation.top_speed,
+        case.simulation.window,
+        case.simulation.stuck_speed,
+    );
+    let values = [
+        s.stick_slip_severity_pct,
+        s.dominant_frequency_hz,
+        s.rate_of_penetration_m_per_h,
+        s.max_bit_speed_over_top,
+        s.stuck_fraction,
+        sim.stats.steps as f64,
+    ];
+    let mut series = Vec::new();
+    if keep_bit_speed {
+        let window: Vec<_> = sim
+            .observations
+            .iter()
+            .filter(|o| o.time >= s.window_start_s)
+            .collect();
+        series.push(("time_s".into(), window.iter().map(|o| o.time).collect()));
+        series.push((
+            "bit_speed_rad_s".into(),
+            window.iter().map(|o| o.bit_speed).collect(),
+        ));
+    }
+    Outcome::complete(named(&DETERMINISTIC_SCALARS, &values), series)
+}
+
+/// Scalars of a stochastic point, in column order.
+pub const STOCHASTIC_SCALARS: [&str; 8] = [
+    "stick_slip_severity_mean_pct",
+    "stick_slip_severity_std_pct",
+    "stick_slip_severity_q025_pct",
+    "stick_slip_severity_q975_pct",
+    "probability_severe",
+    "deterministic_stick_slip_severity_pct",
+    "samples",
+    "failed_samples",
+];
+
+/// An ensemble of the point's case with its selected process (`stochastic.process`, Section
+/// 4.3): S_ss statistics over the completed samples and the probability that S_ss exceeds
+/// [`SEVERE_STICK_SLIP_PCT`]; with `keep_samples` also every sample's S_ss, for ECDFs.
+pub fn stochastic_outcome(case: &Case, keep_samples: bool) -> Outcome {
+    let settings = case.stochastic.process;
+    let name = match settings {
+        ProcessSettings::OrnsteinUhlenbeck { .. } => "ou",
+        ProcessSettings::Coupled { .. } => "cp",
+    };
+    let ensemble = match run_ensemble(case, name, &settings, true) {
+        Ok(e) => e,
+        Err(e) => return Outcome::failed(&format!("{e:#}"), &STOCHASTIC_SCALARS),
+    };
+    let severities: Vec<f64> = ensemble
+        .samples
+        .iter()
+        .filter(|s| s.completed())
+        .map(|s| s.stick_slip_severity_pct)
+        .collect();
+    let severe = severities
+        .iter()
+        .filter(|&&s| s > SEVERE_STICK_SLIP_PCT)
+        .count();
+    let stats = &ensemble.stats.severity;
+    let values = [
+        stats.mean,
+        stats.std,
+        stats.quantiles.q025,
+        stats.quantiles.q975,
+        severe as f64 / severities.len().max(1) as f64,
+        ensemble.summary.deterministic_stick_slip_severity_pct,
+        ensemble.summary.samples as f64,
+        ensemble.summary.failed as f64,
+    ];
+    let series = if keep_samples {
+        vec![("stick_slip_severity_samples_pct".into(), severities)]
+    } else {
+        Vec::new()
+    };
+    Outcome::complete(named(&STOCHASTIC_SCALARS, &values), series)
+}
+
+fn named(names: &[&str], values: &[f64]) -> Vec<(String, f64)> {
+    names
+        .iter()
+        .zip(values)
+        .map(|(n, v)| (n.to_string(), *v))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outcomes_round_trip_exactly_through_json() {
+        let o = Outcome {
+            status: "complete".into(),
+            scalars: vec![
+                ("a".into(), 0.1 + 0.2),
+                ("nan".into(), f64::NAN),
+                ("inf".into(), f64::NEG_INFINITY),
+                ("zero".into(), -0.0),
+            ],
+            series: vec![("s".into(), vec![1e-300, f64::INFINITY, 3.0])],
+        };
+        let text = serde_json::to_string(&o.to_json()).unwrap();
+        let back = Outcome::from_json(&serde_json::from_str(&text).unwrap()).unwrap();
+        assert_eq!(back.scalar("a").to_bits(), (0.1f64 + 0.2).to_bits());
+        assert!(back.scalar("nan").is_nan());
+        assert_eq!(back.scalar("inf"), f64::NEG_INFINITY);
+        assert_eq!(back.scalar("zero").to_bits(), (-0.0f64).to_bits());
+        assert_eq!(back.series("s"), o.series("s"));
+        assert_eq!(back.status, "complete");
+        // serde_json's default float parser can miss by one ulp; resumed maps need exact values.
+        let many: Vec<f64> = (1..2000)
+            .map(|i| (i as f64 * 0.7331).sin() * 10f64.powi(i % 40 - 20))
+            .collect();
+        let o = Outcome::complete(Vec::new(), vec![("s".into(), many.clone())]);
+        let text = serde_json::to_string(&o.to_json()).unwrap();
+        let back = Outcome::from_json(&serde_json::from_str(&text).unwrap()).unwrap();
+        assert!(
+            back.series("s")
+                .iter()
+                .zip(&many)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
+    }
+}

@@ -1,0 +1,420 @@
+//! `drillstring map`: stick-slip severity over a W̄ob × Ω grid — deterministic stability maps
+//! (Figs 3.32/3.33) or, with `--samples`, an ensemble at every point (Fig 4.31).
+
+use crate::args::{BadInput, CaseArgs, case_table, set_key};
+use crate::commands::grid_runner::{
+    GridRun, Outcome, Schedule, deterministic_outcome, run_grid, stochastic_outcome,
+};
+use crate::figures;
+use crate::output::write_json;
+use crate::table::Table;
+use anyhow::{Context, Result};
+use clap::Args;
+use drillstring::study::{Axis, Combination, Study, parse_grid};
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+
+/// `drillstring map`.
+#[derive(Debug, Args)]
+pub struct MapArgs {
+    #[command(flatten)]
+    pub case: CaseArgs,
+    /// W̄ob grid in kN: start:end:count (inclusive ends) or a list, e.g. 60:120:13 or 60,70,80.
+    #[arg(long, value_name = "GRID", default_value = "60:120:13")]
+    pub wob: String,
+    /// Ω grid in RPM, written like --wob.
+    #[arg(long, value_name = "GRID", default_value = "60:140:9")]
+    pub rpm: String,
+    /// Samples per point: makes a stochastic map (an ensemble at every point).
+    #[arg(long, value_name = "N")]
+    pub samples: Option<u64>,
+    /// Process of a stochastic map: ou, cp or both.
+    #[arg(long, value_name = "NAME", default_value = "ou")]
+    pub process: String,
+    /// Seed of a stochastic map (sample i depends only on (seed, i)).
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Folder for map.parquet, summary.json, plots and points/. Rerunning the same command
+    /// into it resumes: finished points are not run again.
+    #[arg(long, value_name = "DIR", default_value = "map")]
+    pub out: PathBuf,
+}
+
+/// The grid of a map in the units of its flags.
+struct Grid {
+    processes: Vec<&'static str>,
+    wob_kn: Vec<f64>,
+    rpm: Vec<f64>,
+}
+
+impl Grid {
+    /// (process, W̄ob, Ω) of every point in the study's row-major order.
+    fn coordinates(&self) -> Vec<(&'static str, f64, f64)> {
+        let mut out = Vec::new();
+        for &p in &self.processes {
+            for &w in &self.wob_kn {
+                for &r in &self.rpm {
+                    out.push((p, w, r));
+                }
+            }
+        }
+        out
+    }
+}
+
+fn grid_flag(flag: &str, spec: &str) -> Result<Vec<f64>> {
+    let values = parse_grid(spec).map_err(|e| BadInput(format!("--{flag}: {e}")))?;
+    if let Some(bad) = values.iter().find(|v| **v <= 0.0) {
+        return Err(BadInput(format!("--{flag}: {bad} must be > 0")).into());
+    }
+    Ok(values)
+}
+
+/// What `summary.json` holds.
+#[derive(Debug, serde::Serialize)]
+struct MapReport {
+    /// "complete", or "complete with failed points" when some runs failed (their rows are NaN).
+    status: &'static str,
+    /// "deterministic" or "stochastic".
+    kind: &'static str,
+    points: usize,
+    failed_points: usize,
+    ran_now: usize,
+    reused: usize,
+    wob_kn: Vec<f64>,
+    rpm: Vec<f64>,
+    processes: Vec<&'static str>,
+    samples_per_point: Option<u64>,
+    /// Wall time of the points run in this invocation, s.
+    wall_time_s: f64,
+    /// Points run per second of wall time in this invocation.
+    points_per_s: f64,
+    /// Integrator steps per second of wall time (deterministic maps).
+    solver_steps_per_s: Option<f64>,
+    /// Steady-state window of each deterministic run, s.
+    window_s: f64,
+}
+
+/// Runs the command.
+pub fn run(args: &MapArgs) -> Result<()> {
+    let (grid, result, report) = execute(args)?;
+    print_summary(&grid, &result, &report, &args.out, args.samples.is_some());
+    Ok(())
+}
+
+/// Runs (or resumes) the map and writes its files.
+fn execute(args: &MapArgs) -> Result<(Grid, GridRun, MapReport)> {
+    let mut table = case_table(args.case.config.as_deref())?;
+    let stochastic = args.samples.is_some();
+    if let Some(n) = args.samples {
+        let n = i64::try_from(n).map_err(|_| BadInput(format!("--samples {n}: too large")))?;
+        set_key(&mut table, "stochastic", "samples", toml::Value::Integer(n));
+    }
+    if let Some(seed) = args.seed {
+        let seed = i64::try_from(seed)
+            .map_err(|_| BadInput(format!("--seed {seed}: must be below 2^63")))?;
+        set_key(&mut table, "stochastic", "seed", toml::Value::Integer(seed));
+    }
+    let grid = Grid {
+        processes: match (stochastic, args.process.as_str()) {
+            (false, _) => vec!["deterministic"],
+            (true, "ou") => vec!["ou"],
+            (true, "cp") => vec!["cp"],
+            (true, "both") => vec!["ou", "cp"],
+            (true, other) => {
+                return Err(BadInput(format!(
+                    "--process \"{other}\": must be one of \"ou\", \"cp\", \"both\""
+                ))
+                .into());
+            }
+        },
+        wob_kn: grid_flag("wob", &args.wob)?,
+        rpm: grid_flag("rpm", &args.rpm)?,
+    };
+    let mut axes = Vec::new();
+    if stochastic {
+        axes.push(Axis {
+            key: "stochastic.process".into(),
+            values: grid.processes.iter().map(|p| (*p).into()).collect(),
+        });
+    }
+    let newtons: Vec<f64> = grid.wob_kn.iter().map(|w| w * 1e3).collect();
+    let rad_s: Vec<f64> = grid.rpm.iter().map(|r| r * PI / 30.0).collect();
+    axes.push(Axis::numbers("operation.weight_on_bit", &newtons));
+    axes.push(Axis::numbers("operation.top_speed", &rad_s));
+    let study = Study::new(table, axes, Combination::Product)?;
+    let points = study.points()?;
+    let window = points.first().map_or(0.0, |p| p.case.simulation.window);
+
+    let (kind, schedule) = if stochastic {
+        ("map-stochastic", Schedule::Sequential)
+    } else {
+        ("map-deterministic", Schedule::Parallel)
+    };
+    let run_point = |p: &drillstring::study::StudyPoint| {
+        if stochastic {
+            stochastic_outcome(&p.case, false)
+        } else {
+            deterministic_outcome(&p.case, false)
+        }
+    };
+    let dir = &args.out;
+    // summary.json marks a complete map; remove a stale one before anything else is written.
+    let summary_path = dir.join("summary.json");
+    if summary_path.exists() {
+        std::fs::remove_file(&summary_path)
+            .with_context(|| format!("cannot remove {}", summary_path.display()))?;
+    }
+    let result = run_grid(dir, kind, &points, schedule, args.quiet, &run_point)?;
+    let coords = grid.coordinates();
+    let table = if stochastic {
+        stochastic_table(&coords, &result.outcomes)?
+    } else {
+        deterministic_table(&coords, &result.outcomes)?
+    };
+    table.write_parquet(&dir.join("map.parquet"))?;
+    figures::render_map_figures(
+        &figures::MapData {
+            processes: &grid.processes,
+            wob_kn: &grid.wob_kn,
+            rpm: &grid.rpm,
+            outcomes: &result.outcomes,
+            stochastic,
+        },
+        dir,
+    )?;
+    let report = report(&grid, &result, stochastic, args.samples, window);
+    write_json(&summary_path, &report)?;
+    Ok((grid, result, report))
+}
+
+fn report(
+    grid: &Grid,
+    result: &GridRun,
+    stochastic: bool,
+    samples: Option<u64>,
+    window: f64,
+) -> MapReport {
+    let failed = result.outcomes.iter().filter(|o| !o.is_complete()).count();
+    let wall = result.wall_time_s.max(1e-9);
+    // Steps of the points run now; reused points were timed by the run that made them.
+    let steps: f64 = if result.ran == result.outcomes.len() {
+        result
+            .outcomes
+            .iter()
+            .map(|o| o.scalar("solver_steps"))
+            .sum()
+    } else {
+        f64::NAN
+    };
+    MapReport {
+        status: if failed == 0 {
+            "complete"
+        } else {
+            "complete with failed points"
+        },
+        kind: if stochastic {
+            "stochastic"
+        } else {
+            "deterministic"
+        },
+        points: result.outcomes.len(),
+        failed_points: failed,
+        ran_now: result.ran,
+        reused: result.reused,
+        wob_kn: grid.wob_kn.clone(),
+        rpm: grid.rpm.clone(),
+        processes: if stochastic {
+            grid.processes.clone()
+        } else {
+            Vec::new()
+        },
+        samples_per_point: samples,
+        wall_time_s: result.wall_time_s,
+        points_per_s: result.ran as f64 / wall,
+        solver_steps_per_s: (!stochastic && steps.is_finite()).then(|| steps / wall),
+        window_s: window,
+    }
+}
+
+fn column(outcomes: &[Outcome], name: &str) -> Vec<f64> {
+    outcomes.iter().map(|o| o.scalar(name)).collect()
+}
+
+fn deterministic_table(coords: &[(&str, f64, f64)], outcomes: &[Outcome]) -> Result<Table> {
+    Table::new()
+        .f64("wob_kn", coords.iter().map(|c| c.1).collect::<Vec<_>>())?
+        .f64("rpm", coords.iter().map(|c| c.2).collect::<Vec<_>>())?
+        .f64(
+            "stick_slip_severity_pct",
+            column(outcomes, "stick_slip_severity_pct"),
+        )?
+        .f64(
+            "dominant_frequency_hz",
+            column(outcomes, "dominant_frequency_hz"),
+        )?
+        .f64("rop_m_per_h", column(outcomes, "rop_m_per_h"))?
+        .f64(
+            "max_bit_speed_over_top",
+            column(outcomes, "max_bit_speed_over_top"),
+        )?
+        .str("status", outcomes.iter().map(|o| o.status.clone()))
+}
+
+fn stochastic_table(coords: &[(&str, f64, f64)], outcomes: &[Outcome]) -> Result<Table> {
+    let mut table = Table::new()
+        .str("process", coords.iter().map(|c| c.0.to_string()))?
+        .f64("wob_kn", coords.iter().map(|c| c.1).collect::<Vec<_>>())?
+        .f64("rpm", coords.iter().map(|c| c.2).collect::<Vec<_>>())?;
+    for name in crate::commands::grid_runner::STOCHASTIC_SCALARS {
+        table = table.f64(name, column(outcomes, name))?;
+    }
+    table.str("status", outcomes.iter().map(|o| o.status.clone()))
+}
+
+fn print_summary(grid: &Grid, result: &GridRun, report: &MapReport, dir: &Path, stochastic: bool) {
+    let value = if stochastic {
+        "stick_slip_severity_mean_pct"
+    } else {
+        "stick_slip_severity_pct"
+    };
+    let per_process = grid.wob_kn.len() * grid.rpm.len();
+    for (k, process) in grid.processes.iter().enumerate() {
+        let label = if stochastic {
+            format!("mean S_ss (%), {process}")
+        } else {
+            "S_ss (%)".to_string()
+        };
+        println!("{label}: rows Ω (RPM), columns W̄ob (kN)");
+        print!("{:>8}", "");
+        for w in &grid.wob_kn {
+            print!("{w:>7.1}");
+        }
+        println!();
+        for (j, r) in grid.rpm.iter().enumerate() {
+            print!("{r:>8.1}");
+            for i in 0..grid.wob_kn.len() {
+                let o = &result.outcomes[k * per_process + i * grid.rpm.len() + j];
+                print!("{:>7.1}", o.scalar(value));
+            }
+            println!();
+        }
+    }
+    println!(
+        "{} points: {} run now, {} reused, {} failed; {:.2} s, {:.1} points/s",
+        report.points,
+        report.ran_now,
+        report.reused,
+        report.failed_points,
+        report.wall_time_s,
+        report.points_per_s
+    );
+    println!("results written to {}", dir.display());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::{SystemTime, UNIX_EPOCH};
+
+    fn temp_dir(tag: &str) -> PathBuf {
+        let nanos = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos());
+        std::env::temp_dir().join(format!("drillstring-{tag}-{}-{nanos}", std::process::id()))
+    }
+
+    fn args(config: Option<PathBuf>, wob: &str, rpm: &str, out: &Path) -> MapArgs {
+        MapArgs {
+            case: CaseArgs { config },
+            wob: wob.into(),
+            rpm: rpm.into(),
+            samples: None,
+            process: "ou".into(),
+            seed: None,
+            quiet: true,
+            out: out.to_path_buf(),
+        }
+    }
+
+    fn point_files(dir: &Path) -> Vec<PathBuf> {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(dir.join("points"))
+            .expect("points folder")
+            .map(|e| e.expect("entry").path())
+            .collect();
+        files.sort();
+        files
+    }
+
+    #[test]
+    fn an_interrupted_map_resumes_and_ends_identical() {
+        let dir = temp_dir("map-resume");
+        std::fs::create_dir_all(&dir).expect("dir");
+        let config = dir.join("short.toml");
+        std::fs::write(&config, "[simulation]\nduration = 10\nwindow = 5\n").expect("config");
+        let a = args(Some(config), "60,100", "80,120", &dir.join("map"));
+        execute(&a).expect("first run");
+        let first = std::fs::read(dir.join("map/map.parquet")).expect("parquet");
+        let files = point_files(&a.out);
+        assert_eq!(files.len(), 4);
+        let stamps: Vec<_> = files
+            .iter()
+            .map(|f| {
+                std::fs::metadata(f)
+                    .and_then(|m| m.modified())
+                    .expect("mtime")
+            })
+            .collect();
+        std::fs::remove_file(&files[2]).expect("delete one point");
+        std::fs::remove_file(a.out.join("map.parquet")).expect("delete parquet");
+        let (_, resumed, _) = execute(&a).expect("resumed run");
+        assert_eq!((resumed.ran, resumed.reused), (1, 3));
+        for (i, f) in point_files(&a.out).iter().enumerate() {
+            let t = std::fs::metadata(f)
+                .and_then(|m| m.modified())
+                .expect("mtime");
+            assert_eq!(t == stamps[i], i != 2, "only the deleted point reran");
+        }
+        let second = std::fs::read(a.out.join("map.parquet")).expect("parquet");
+        assert_eq!(first, second);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// S_ss by (W̄ob kN, Ω RPM) of a coarse 250 s map.
+    fn coarse_map(tag: &str, case: Option<&str>) -> Vec<((f64, f64), f64)> {
+        let dir = temp_dir(tag);
+        std::fs::create_dir_all(&dir).expect("dir");
+        let config = case.map(|text| {
+            let p = dir.join("case.toml");
+            std::fs::write(&p, text).expect("config");
+            p
+        });
+        let a = args(config, "60,100", "80,120", &dir.join("map"));
+        let (grid, result, report) = execute(&a).expect("map");
+        assert_eq!((report.status, report.points), ("complete", 4));
+        let _ = std::fs::remove_dir_all(&dir);
+        grid.coordinates()
+            .iter()
+            .zip(&result.outcomes)
+            .map(|(c, o)| ((c.1, c.2), o.scalar("stick_slip_severity_pct")))
+            .collect()
+    }
+
+    #[test]
+    fn stability_map_physics_and_damping() {
+        let default = coarse_map("map-default", None);
+        for ((wob, rpm), s) in &default {
+            if *wob == 60.0 {
+                assert!(*s < 5.0, "S_ss({wob} kN, {rpm} RPM) = {s}");
+            } else {
+                assert!(*s >= 50.0, "S_ss({wob} kN, {rpm} RPM) = {s}");
+            }
+        }
+        let damped = coarse_map("map-damped", Some("[damping]\nalpha = 0.4\nbeta = 0.008\n"));
+        let max = |m: &[((f64, f64), f64)]| m.iter().map(|p| p.1).fold(f64::MIN, f64::max);
+        assert!(max(&damped) < max(&default), "{damped:?} vs {default:?}");
+    }
+}
