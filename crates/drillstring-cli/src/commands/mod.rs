@@ -1,10 +1,13 @@
 //! One module per subcommand; each turns parsed flags into a library call and writes results.
 
 mod config;
+pub mod grid_runner;
+pub mod map;
 pub mod mc;
 pub(crate) mod modes;
 pub mod rig;
 mod simulate;
+pub mod sweep;
 pub mod verify;
 
 use crate::args::{Cli, Command};
@@ -20,5 +23,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Mc(args) => mc::run(&args),
         Command::Verify(args) => verify::run(&args),
         Command::Rig(args) => rig::run(&args),
+        Command::Map(args) => map::run(&args),
+        Command::Sweep(args) => sweep::run(&args),
     }
 }

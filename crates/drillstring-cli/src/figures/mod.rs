@@ -7,10 +7,12 @@
 mod ensemble;
 mod modes;
 mod simulation;
+mod study;
 
 pub use ensemble::render_ensemble_figures;
 pub use modes::{ModalResults, render_modal_figures};
 pub use simulation::render_simulation_figures;
+pub use study::{MapData, SweepData, render_map_figures, render_sweep_figures};
 
 use crate::plot::Series;
 
