@@ -32,8 +32,11 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Run the main study of a case (for now: the modes of the default case).
-    #[command(after_help = "Example:\n  drillstring run\n  drillstring run my_case.toml")]
+    /// The whole study of Chapters 3 and 4 — modes, deterministic runs, stability map, Monte
+    /// Carlo ensembles — written as a self-contained HTML report with its data.
+    #[command(
+        after_help = "Examples:\n  drillstring run\n  drillstring run my_case.toml --out my-report\n  drillstring run --samples 1000 --out full-study\n  drillstring run --quick --quiet"
+    )]
     Run(RunArgs),
     /// Print the default case file, or validate and print a resolved case file.
     #[command(
@@ -93,6 +96,22 @@ pub struct RunArgs {
     /// Case file (TOML) merged over the default case.
     #[arg(value_name = "CASE.toml")]
     pub case: Option<PathBuf>,
+    /// Report folder. An existing non-empty folder is kept: the report goes to DIR-<UTC time>
+    /// instead, unless --force.
+    #[arg(long, value_name = "DIR", default_value = "drillstring-report")]
+    pub out: PathBuf,
+    /// Write into DIR even if it holds a previous report (its files are replaced).
+    #[arg(long)]
+    pub force: bool,
+    /// A light smoke-test study: few samples, short stochastic runs, a coarse map.
+    #[arg(long)]
+    pub quick: bool,
+    /// Samples per ensemble (the dissertation used 1000).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(2..))]
+    pub samples: Option<u64>,
+    /// No progress bars or step messages; only the final summary.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// `drillstring config`.

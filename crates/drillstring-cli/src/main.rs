@@ -11,6 +11,7 @@ mod measured;
 mod output;
 mod plot;
 mod progress;
+mod report;
 mod table;
 
 use clap::Parser;

@@ -10,7 +10,7 @@ use crate::output::write_json;
 use crate::table::Table;
 use anyhow::{Context, Result};
 use clap::Args;
-use drillstring::study::{Axis, Combination, Study, parse_grid};
+use drillstring::study::{Axis, Combination, SEVERE_STICK_SLIP_PCT, Study, parse_grid};
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
@@ -96,6 +96,11 @@ struct MapReport {
     solver_steps_per_s: Option<f64>,
     /// Steady-state window of each deterministic run, s.
     window_s: f64,
+    /// Deterministic maps, per Ω of `rpm`: the neighbouring W̄ob values (kN) between which S_ss
+    /// first reaches the severe level of §3.6.4, or null when it stays on one side in the grid.
+    onset_kn: Vec<Option<(f64, f64)>>,
+    /// The severe level, %.
+    severe_pct: f64,
 }
 
 /// Runs the command.
@@ -103,6 +108,12 @@ pub fn run(args: &MapArgs) -> Result<()> {
     let (grid, result, report) = execute(args)?;
     print_summary(&grid, &result, &report, &args.out, args.samples.is_some());
     Ok(())
+}
+
+/// Runs (or resumes) the map and writes its files without the terminal summary, for
+/// `drillstring run`, which reads the map back from its summary.json.
+pub(crate) fn write_map(args: &MapArgs) -> Result<()> {
+    execute(args).map(|_| ())
 }
 
 /// Runs (or resumes) the map and writes its files.
@@ -237,7 +248,26 @@ fn report(
         points_per_s: result.ran as f64 / wall,
         solver_steps_per_s: (!stochastic && steps.is_finite()).then(|| steps / wall),
         window_s: window,
+        onset_kn: if stochastic {
+            Vec::new()
+        } else {
+            (0..grid.rpm.len())
+                .map(|j| onset(grid, &result.outcomes, j))
+                .collect()
+        },
+        severe_pct: SEVERE_STICK_SLIP_PCT,
     }
+}
+
+/// The first pair of neighbouring W̄ob values at the `j`-th Ω between which the deterministic
+/// S_ss reaches [`SEVERE_STICK_SLIP_PCT`] (outcomes are W̄ob-major, see [`Grid::coordinates`]).
+fn onset(grid: &Grid, outcomes: &[Outcome], j: usize) -> Option<(f64, f64)> {
+    let n = grid.rpm.len();
+    let s = |i: usize| outcomes[i * n + j].scalar("stick_slip_severity_pct");
+    (1..grid.wob_kn.len()).find_map(|i| {
+        (s(i - 1) < SEVERE_STICK_SLIP_PCT && s(i) >= SEVERE_STICK_SLIP_PCT)
+            .then(|| (grid.wob_kn[i - 1], grid.wob_kn[i]))
+    })
 }
 
 fn column(outcomes: &[Outcome], name: &str) -> Vec<f64> {

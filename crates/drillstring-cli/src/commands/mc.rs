@@ -81,6 +81,11 @@ pub struct ProcessSummary {
     pub convergence: Vec<(u64, f64)>,
     /// Whether any completed sample's bit moved upward (negative axial speed).
     pub any_axial_reversal: bool,
+    /// Time average of the ensemble mean of the cutting coefficient A4 over the window, N rad;
+    /// a stationary H gives E[A4] = a4m (Eq 4.2).
+    pub mean_cutting_coefficient_n_rad: f64,
+    /// a4m, N rad.
+    pub a4m_n_rad: f64,
     /// The process and its parameters.
     pub process: ProcessParameters,
     /// Seed.
@@ -256,6 +261,8 @@ pub fn run_ensemble(
             .count() as u64,
         convergence: marks.iter().map(|&k| (k, conv[k as usize - 1])).collect(),
         any_axial_reversal: stats.any_axial_reversal,
+        mean_cutting_coefficient_n_rad: time_average(&stats.cutting_coefficient.mean),
+        a4m_n_rad: case.stochastic.a4m,
         process: ProcessParameters {
             name: key,
             parameters,
@@ -280,6 +287,15 @@ pub fn run_ensemble(
         deterministic_bit_speed: mc.deterministic_bit_speed,
         mean_cutting_coefficient: case.stochastic.a4m,
     })
+}
+
+/// Mean of a signal's finite values (NaN when there are none).
+fn time_average(values: &[f64]) -> f64 {
+    let (sum, n) = values
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    if n == 0 { f64::NAN } else { sum / n as f64 }
 }
 
 /// Envelopes of every ensemble in one long table.

@@ -6,6 +6,7 @@ pub mod map;
 pub mod mc;
 pub(crate) mod modes;
 pub mod rig;
+pub mod run;
 mod simulate;
 pub mod sweep;
 pub mod verify;
@@ -16,7 +17,7 @@ use anyhow::Result;
 /// Runs the chosen subcommand.
 pub fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Run(args) => modes::run_placeholder(&args),
+        Command::Run(args) => run::run(&args),
         Command::Config(args) => config::run(&args),
         Command::Modes(args) => modes::run(&args),
         Command::Simulate(args) => simulate::run(&args),

@@ -1,7 +1,7 @@
 //! `drillstring modes`: the modal analysis of Section 3.6.2 — Table 3.2, the neutral point, and
 //! with `--out` the mode shapes, the prestress strain and the mesh convergence as data and plots.
 
-use crate::args::{ModesArgs, RunArgs, case_table};
+use crate::args::{ModesArgs, case_table};
 use crate::figures;
 use crate::output::{ensure_dir, print_json};
 use crate::table::Table;
@@ -127,14 +127,6 @@ pub fn run(args: &ModesArgs) -> Result<()> {
         }
         Ok(())
     }
-}
-
-/// `drillstring run` until the full study exists: the modes of the case.
-pub fn run_placeholder(args: &RunArgs) -> Result<()> {
-    let case = Case::from_table(case_table(args.case.as_deref())?)?;
-    let (_, _, _, report) = analyse(&case);
-    print_table(&report);
-    Ok(())
 }
 
 /// Mesh sizes (drill-pipe elements, BHA elements) of the convergence study of Fig 3.5: the

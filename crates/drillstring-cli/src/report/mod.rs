@@ -1,0 +1,690 @@
+//! The HTML report of `drillstring run`: one self-contained `index.html` (figures inlined as SVG,
+//! no scripts, no network) with a section per study, the model's parameters from the resolved
+//! case, and the numbers of SPEC §5 beside the dissertation's.
+//!
+//! Every measured number is read back from the `summary.json` files the run wrote ([`Loaded`]),
+//! never taken from memory, so the report shows exactly what the data files hold. The
+//! dissertation's values are the constants of [`compare`].
+
+mod compare;
+mod html;
+mod model;
+
+use crate::commands::run::{RunRecord, StudyRecord};
+use crate::table::atomic_write;
+use anyhow::{Context, Result};
+use drillstring::config::Case;
+use html::{Cell, escape, figure, inline_svg, section, table};
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The sections of the report, in order: (id, title).
+const SECTIONS: [(&str, &str); 9] = [
+    ("overview", "Overview"),
+    ("model", "Model and parameters"),
+    ("modes", "Modes"),
+    ("deterministic", "Deterministic responses"),
+    ("map", "Stability map"),
+    ("processes", "Stochastic processes"),
+    ("ensembles", "Ensembles"),
+    ("ecdf", "Empirical CDFs"),
+    ("comparison", "Comparison with the dissertation"),
+];
+
+/// The ids of the report's sections, for tests and the Chromium check.
+#[cfg(test)]
+pub const SECTION_IDS: [&str; 9] = {
+    let mut ids = [""; 9];
+    let mut i = 0;
+    while i < 9 {
+        ids[i] = SECTIONS[i].0;
+        i += 1;
+    }
+    ids
+};
+
+/// A run's record and every study's summary.json, parsed.
+pub struct Loaded {
+    /// How the run was made.
+    pub record: RunRecord,
+    dir: PathBuf,
+    summaries: BTreeMap<String, Value>,
+}
+
+impl Loaded {
+    /// Reads `summary.json` of every study of `record` under `dir`.
+    pub fn load(dir: &Path, record: RunRecord) -> Result<Loaded> {
+        let mut summaries = BTreeMap::new();
+        for s in &record.studies {
+            let path = dir.join(&s.folder).join("summary.json");
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            let value: Value = serde_json::from_str(&text)
+                .with_context(|| format!("{} is not valid JSON", path.display()))?;
+            summaries.insert(s.folder.clone(), value);
+        }
+        Ok(Loaded {
+            record,
+            dir: dir.to_path_buf(),
+            summaries,
+        })
+    }
+
+    /// The value at a JSON pointer (`/ou/samples`) of a study's summary.
+    fn get(&self, folder: &str, pointer: &str) -> Option<&Value> {
+        self.summaries.get(folder)?.pointer(pointer)
+    }
+
+    /// A number of a study's summary.
+    fn num(&self, folder: &str, pointer: &str) -> Option<f64> {
+        self.get(folder, pointer)?.as_f64()
+    }
+
+    /// The studies of one kind, in run order.
+    fn studies(&self, kind: &str) -> impl Iterator<Item = &StudyRecord> {
+        self.record.studies.iter().filter(move |s| s.kind == kind)
+    }
+
+    /// The folder of the reduced deterministic run, or the ensembles, at a W̄ob.
+    fn folder_at(&self, kind: &str, wob_kn: f64, model: Option<&str>) -> Option<&str> {
+        self.studies(kind)
+            .find(|s| s.weight_on_bit_kn == Some(wob_kn) && s.model.as_deref() == model)
+            .map(|s| s.folder.as_str())
+    }
+
+    /// Ω of the study, RPM, as the ensembles recorded it.
+    pub fn top_speed_rpm(&self) -> f64 {
+        self.studies("ensembles")
+            .find_map(|s| self.num(&s.folder, "/ou/top_speed_rpm"))
+            .unwrap_or(f64::NAN)
+    }
+}
+
+/// S_ss at one W̄ob: deterministic over the stochastic window, and mean ± std of OU and CP.
+pub struct SeverityRow {
+    /// W̄ob, kN.
+    pub weight_on_bit_kn: f64,
+    /// Deterministic S_ss, %.
+    pub deterministic: Option<f64>,
+    /// OU mean and standard deviation, %.
+    pub ou: Option<(f64, f64)>,
+    /// CP mean and standard deviation, %.
+    pub cp: Option<(f64, f64)>,
+}
+
+/// S_ss deterministic vs stochastic for every ensemble W̄ob.
+pub fn severity_rows(l: &Loaded) -> Vec<SeverityRow> {
+    l.studies("ensembles")
+        .map(|s| {
+            let f = s.folder.as_str();
+            let stat = |p: &str| {
+                Some((
+                    l.num(f, &format!("/{p}/stick_slip_severity_pct/mean"))?,
+                    l.num(f, &format!("/{p}/stick_slip_severity_pct/std"))?,
+                ))
+            };
+            SeverityRow {
+                weight_on_bit_kn: s.weight_on_bit_kn.unwrap_or(f64::NAN),
+                deterministic: l.num(f, "/ou/deterministic_stick_slip_severity_pct"),
+                ou: stat("ou"),
+                cp: stat("cp"),
+            }
+        })
+        .collect()
+}
+
+/// "N samples per ensemble (the dissertation used 1000; …)".
+pub fn sample_note(r: &RunRecord) -> String {
+    if r.samples >= r.dissertation_samples {
+        return format!(
+            "{} samples per ensemble, as in the dissertation ({}).",
+            r.samples, r.dissertation_samples
+        );
+    }
+    format!(
+        "{} samples per ensemble{} (the dissertation used {n}; use --samples {n} for the full \
+         study, ≈ {:.0} s on this machine).",
+        r.samples,
+        if r.quick {
+            ", shortened stochastic runs (--quick)"
+        } else {
+            ""
+        },
+        r.full_study_estimate_s,
+        n = r.dissertation_samples,
+    )
+}
+
+/// A figure of a study folder: stem, caption (with the dissertation's figure numbers) and the
+/// data files behind it.
+struct FigureSpec {
+    stem: String,
+    caption: String,
+    data: &'static [&'static str],
+}
+
+impl FigureSpec {
+    fn new(
+        stem: impl Into<String>,
+        caption: impl Into<String>,
+        data: &'static [&'static str],
+    ) -> Self {
+        FigureSpec {
+            stem: stem.into(),
+            caption: caption.into(),
+            data,
+        }
+    }
+}
+
+/// The figures of a study that exist on disk, inlined with captions and links.
+fn figures(l: &Loaded, study: &StudyRecord, specs: &[FigureSpec]) -> Result<String> {
+    let mut out = String::new();
+    for spec in specs {
+        let svg_path = l.dir.join(&study.folder).join(format!("{}.svg", spec.stem));
+        if !svg_path.is_file() {
+            continue;
+        }
+        let svg = std::fs::read_to_string(&svg_path)
+            .with_context(|| format!("cannot read {}", svg_path.display()))?;
+        let mut files: Vec<String> = spec
+            .data
+            .iter()
+            .map(|d| format!("{}/{d}", study.folder))
+            .collect();
+        for ext in ["png", "svg"] {
+            files.push(format!("{}/{}.{ext}", study.folder, spec.stem));
+        }
+        out.push_str(&figure(
+            &inline_svg(&svg, &spec.caption),
+            &spec.caption,
+            &files,
+            &study.command,
+        ));
+    }
+    Ok(out)
+}
+
+fn fmt(v: Option<f64>, digits: usize) -> String {
+    v.map_or("—".into(), |v| format!("{v:.digits$}"))
+}
+
+fn overview(l: &Loaded, case: &Case) -> String {
+    let r = &l.record;
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        "<p class=\"lead\">Case: {} · drillstring {} · started {} · {:.1} s wall on {} threads</p>",
+        escape(
+            r.case_file
+                .as_deref()
+                .unwrap_or("the default case (Table 3.1)")
+        ),
+        escape(&r.version),
+        escape(&r.started_utc),
+        r.wall_time_s,
+        r.threads
+    );
+    let _ = write!(
+        s,
+        "<p>The study of Chapters 3 and 4 of the dissertation at Ω = {:.1} RPM: modes of the \
+         string, deterministic responses at 65 and 100 kN, a deterministic stability map, and \
+         Monte Carlo ensembles of the Ornstein–Uhlenbeck (OU) and coupled (CP) processes at 68 \
+         and 100 kN. Each folder holds the data (Parquet, JSON) and figures (PNG, SVG) of one \
+         study; <a href=\"run.json\">run.json</a> records how this report was made.</p>",
+        case.operation.top_speed * 30.0 / std::f64::consts::PI
+    );
+    let _ = write!(s, "<p class=\"note\">{}</p>", escape(&sample_note(r)));
+    let rows: Vec<Vec<Cell>> = r
+        .studies
+        .iter()
+        .map(|st| {
+            vec![
+                Cell::Html(html::file_link(&format!("{}/summary.json", st.folder))),
+                Cell::Html(format!("<code>{}</code>", escape(&st.command))),
+            ]
+        })
+        .collect();
+    s.push_str(&table(&["study", "regenerate with"], &rows, &[]));
+    let steps: Vec<Vec<Cell>> = r
+        .steps
+        .iter()
+        .map(|st| {
+            vec![
+                Cell::Text(st.name.clone()),
+                Cell::Num(format!("{:.2}", st.wall_time_s)),
+            ]
+        })
+        .collect();
+    s.push_str("<h3>Wall time per step</h3>");
+    s.push_str(&table(&["step", "wall time (s)"], &steps, &[]));
+    s
+}
+
+fn modes_section(l: &Loaded) -> Result<String> {
+    let mut s = String::new();
+    for st in l.studies("modes") {
+        let f = &st.folder;
+        let mut rows = Vec::new();
+        if let Some(Value::Array(modes)) = l.get(f, "/modes") {
+            for m in modes.iter().take(16) {
+                let g = |k: &str| m.get(k).and_then(Value::as_f64);
+                rows.push(vec![
+                    Cell::Num(fmt(g("index"), 0)),
+                    Cell::Text(m.get("type").and_then(Value::as_str).unwrap_or("?").into()),
+                    Cell::Num(fmt(g("frequency_hz"), 4)),
+                    Cell::Num(fmt(g("damping_ratio"), 5)),
+                    Cell::Text(
+                        if m.get("in_reduced_model").and_then(Value::as_bool) == Some(true) {
+                            "yes"
+                        } else {
+                            ""
+                        }
+                        .into(),
+                    ),
+                ]);
+            }
+        }
+        let _ = write!(
+            s,
+            "<p>Flexible modes of the constrained string (Table 3.2 numbering) and their damping \
+             ratios (Eq 3.41). Neutral point {} m above the bit at W̄ob = {} kN.</p>",
+            fmt(l.num(f, "/neutral_point_m"), 1),
+            fmt(l.num(f, "/weight_on_bit_n").map(|w| w / 1e3), 1)
+        );
+        s.push_str(&table(
+            &[
+                "mode",
+                "type",
+                "frequency (Hz)",
+                "damping ratio ξ",
+                "in reduced model",
+            ],
+            &rows,
+            &[],
+        ));
+        let data: &[&str] = &["mode_shapes.parquet"];
+        s.push_str(&figures(
+            l,
+            st,
+            &[
+                FigureSpec::new("mode_shapes_torsional", "Torsional mode shapes along the string (Figs 3.13–3.16).", data),
+                FigureSpec::new("mode_shapes_axial", "Axial mode shapes along the string (Figs 3.11–3.12).", data),
+                FigureSpec::new("prestress_strain", "Axial strain du/dx of the prestressed string and the neutral point (Fig 3.18a).", &["prestress_strain.parquet"]),
+                FigureSpec::new("mesh_convergence", "Convergence of the 20th natural frequency with the number of elements (Fig 3.5).", &["mesh_convergence.parquet"]),
+            ],
+        )?);
+    }
+    Ok(s)
+}
+
+fn deterministic_section(l: &Loaded) -> Result<String> {
+    let mut s = String::from(
+        "<p>Deterministic responses of the reduced model (Section 3.6.3); S_ss (Eq 3.44) and \
+         spectra over the steady-state window at the end of each run. The full-model runs at \
+         100 kN check the modal reduction and the geometric stiffness K_g (Section 3.6.1).</p>",
+    );
+    let mut rows = Vec::new();
+    for st in l.studies("deterministic") {
+        let f = &st.folder;
+        rows.push(vec![
+            Cell::Html(html::file_link(&format!("{f}/summary.json"))),
+            Cell::Text(st.model.clone().unwrap_or_default()),
+            Cell::Num(fmt(st.weight_on_bit_kn, 0)),
+            Cell::Num(fmt(l.num(f, "/stick_slip_severity_pct"), 2)),
+            Cell::Num(fmt(l.num(f, "/dominant_frequency_hz"), 4)),
+            Cell::Num(fmt(l.num(f, "/rate_of_penetration_m_per_h"), 2)),
+            Cell::Num(fmt(l.num(f, "/stuck_fraction"), 3)),
+            Cell::Text(
+                l.get(f, "/bit_reversed_axially")
+                    .and_then(Value::as_bool)
+                    .map_or("—", |b| if b { "yes" } else { "no" })
+                    .into(),
+            ),
+            Cell::Num(fmt(l.num(f, "/wall_time_s"), 2)),
+        ]);
+    }
+    s.push_str(&table(
+        &[
+            "run",
+            "model",
+            "W̄ob (kN)",
+            "S_ss (%)",
+            "dominant frequency (Hz)",
+            "ROP (m/h)",
+            "stuck fraction",
+            "bit reverses axially",
+            "solver wall time (s)",
+        ],
+        &rows,
+        &[],
+    ));
+    let data: &[&str] = &["timeseries.parquet"];
+    for st in l.studies("deterministic") {
+        let wob = fmt(st.weight_on_bit_kn, 0);
+        let model = st.model.clone().unwrap_or_default();
+        let _ = write!(s, "<h3>W̄ob = {wob} kN, {} model</h3>", escape(&model));
+        let (bit, doc, fft) = if wob == "65" {
+            ("Figs 3.19", "Fig 3.20", "Fig 3.21")
+        } else {
+            ("Figs 3.22, 3.10", "Figs 3.29", "Fig 3.31")
+        };
+        let specs = if model == "reduced" {
+            vec![
+                FigureSpec::new(
+                    "bit_speed",
+                    format!("Rotational speed at the top and at the bit ({bit})."),
+                    data,
+                ),
+                FigureSpec::new(
+                    "phase_portrait",
+                    "Phase portrait at the bit: twist against bit speed (Fig 3.26).",
+                    data,
+                ),
+                FigureSpec::new(
+                    "torques",
+                    "Torque on bit and torque applied at the top (Figs 3.23, 3.28).",
+                    data,
+                ),
+                FigureSpec::new(
+                    "bit_panel",
+                    format!("Bit speed, depth of cut, torque and weight on bit ({doc})."),
+                    data,
+                ),
+                FigureSpec::new(
+                    "tob_vs_speed",
+                    "Bit–rock interaction: torque on bit against bit speed with the law's static curve (Fig 3.30).",
+                    data,
+                ),
+                FigureSpec::new(
+                    "psd",
+                    format!("Power spectral density of the bit speeds ({fft})."),
+                    data,
+                ),
+            ]
+        } else {
+            vec![FigureSpec::new(
+                "bit_speed",
+                format!(
+                    "Rotational speed at the top and at the bit, {model} model (compare with the reduced model, Fig 3.10)."
+                ),
+                data,
+            )]
+        };
+        s.push_str(&figures(l, st, &specs)?);
+    }
+    Ok(s)
+}
+
+fn map_section(l: &Loaded) -> Result<String> {
+    let mut s = String::new();
+    for st in l.studies("map") {
+        let f = &st.folder;
+        let wob = l
+            .get(f, "/wob_kn")
+            .and_then(Value::as_array)
+            .map_or(0, Vec::len);
+        let rpm = l
+            .get(f, "/rpm")
+            .and_then(Value::as_array)
+            .cloned()
+            .unwrap_or_default();
+        let _ = write!(
+            s,
+            "<p>S_ss of one deterministic run (reduced model, steady-state window {} s) at each \
+             of {} W̄ob × {} Ω points; the contour marks S_ss = {} %, where the dissertation calls \
+             stick-slip severe (Fig 3.32).</p>",
+            fmt(l.num(f, "/window_s"), 0),
+            wob,
+            rpm.len(),
+            fmt(l.num(f, "/severe_pct"), 0)
+        );
+        let onset = l
+            .get(f, "/onset_kn")
+            .and_then(Value::as_array)
+            .cloned()
+            .unwrap_or_default();
+        let rows: Vec<Vec<Cell>> = rpm
+            .iter()
+            .zip(&onset)
+            .map(|(r, o)| {
+                let pair = o.as_array().map(|p| (p[0].as_f64(), p[1].as_f64()));
+                vec![
+                    Cell::Num(fmt(r.as_f64(), 1)),
+                    Cell::Text(match pair {
+                        Some((Some(a), Some(b))) => format!("between {a} and {b} kN"),
+                        _ => "not inside the grid".into(),
+                    }),
+                ]
+            })
+            .collect();
+        s.push_str(&table(
+            &["Ω (RPM)", "onset of severe stick-slip"],
+            &rows,
+            &[],
+        ));
+        s.push_str(&figures(
+            l,
+            st,
+            &[FigureSpec::new(
+                "stability_map",
+                "Stability map: stick-slip severity over W̄ob and Ω (Fig 3.32a).",
+                &["map.parquet"],
+            )],
+        )?);
+    }
+    Ok(s)
+}
+
+fn processes_section(l: &Loaded) -> Result<String> {
+    let mut s = String::from(
+        "<p>The cutting coefficient becomes A4(t) = a4m (h + H(t))² (Eq 4.2), with H the \
+         Ornstein–Uhlenbeck process (Eq 4.9) or the coupled process driven by the bit speed \
+         (Eq 4.17). H starts from a pre-simulation so that it is stationary.</p>",
+    );
+    let mut rows = Vec::new();
+    for st in l.studies("ensembles") {
+        for p in ["ou", "cp"] {
+            let f = &st.folder;
+            let params = l
+                .get(f, &format!("/{p}/process/parameters"))
+                .and_then(Value::as_object)
+                .map(|o| {
+                    o.iter()
+                        .map(|(k, v)| {
+                            format!(
+                                "{k} = {}",
+                                v.as_f64().map_or("?".into(), |v| format!("{v}"))
+                            )
+                        })
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                })
+                .unwrap_or_default();
+            let mean = l.num(f, &format!("/{p}/mean_cutting_coefficient_n_rad"));
+            let a4m = l.num(f, &format!("/{p}/a4m_n_rad"));
+            rows.push(vec![
+                Cell::Num(fmt(st.weight_on_bit_kn, 0)),
+                Cell::Text(p.to_uppercase()),
+                Cell::Text(params),
+                Cell::Num(fmt(l.num(f, &format!("/{p}/process/h")), 6)),
+                Cell::Num(fmt(mean.zip(a4m).map(|(m, a)| m / a), 4)),
+                Cell::Text(
+                    l.get(f, &format!("/{p}/scheme/name"))
+                        .and_then(Value::as_str)
+                        .unwrap_or("?")
+                        .into(),
+                ),
+                Cell::Num(fmt(l.num(f, &format!("/{p}/dt_s")), 5)),
+            ]);
+        }
+    }
+    s.push_str(&table(
+        &[
+            "W̄ob (kN)",
+            "process",
+            "parameters",
+            "h",
+            "E[A4]/a4m (window mean)",
+            "scheme",
+            "Δ (s)",
+        ],
+        &rows,
+        &[],
+    ));
+    let data: &[&str] = &["envelopes.parquet"];
+    for st in l.studies("ensembles") {
+        let _ = write!(s, "<h3>W̄ob = {} kN</h3>", fmt(st.weight_on_bit_kn, 0));
+        s.push_str(&figures(
+            l,
+            st,
+            &[
+                FigureSpec::new("cutting_coefficient_ou", "Cutting coefficient A4 of the OU process: realizations, mean and ±3σ envelope (Fig 4.8).", data),
+                FigureSpec::new("cutting_coefficient_cp", "Cutting coefficient A4 of the coupled process: realizations, mean and ±3σ envelope (Fig 4.13).", data),
+                FigureSpec::new("cutting_coefficient_spectrogram_cp", "Spectrogram of A4 of the coupled process (Figs 4.14, 4.18).", data),
+            ],
+        )?);
+    }
+    Ok(s)
+}
+
+fn ensembles_section(l: &Loaded) -> Result<String> {
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        "<p class=\"note\">{}</p>",
+        escape(&sample_note(&l.record))
+    );
+    let mut rows = Vec::new();
+    for st in l.studies("ensembles") {
+        let f = &st.folder;
+        for p in ["ou", "cp"] {
+            let n = |k: &str| l.num(f, &format!("/{p}/{k}"));
+            rows.push(vec![
+                Cell::Num(fmt(st.weight_on_bit_kn, 0)),
+                Cell::Text(p.to_uppercase()),
+                Cell::Num(fmt(n("samples"), 0)),
+                Cell::Num(fmt(n("failed"), 0)),
+                Cell::Num(fmt(n("stick_slip_severity_pct/mean"), 2)),
+                Cell::Num(fmt(n("stick_slip_severity_pct/std"), 2)),
+                Cell::Num(fmt(n("stick_slip_severity_pct/cov_pct"), 2)),
+                Cell::Num(format!(
+                    "[{}, {}]",
+                    fmt(n("stick_slip_severity_pct/quantiles/q025"), 1),
+                    fmt(n("stick_slip_severity_pct/quantiles/q975"), 1)
+                )),
+                Cell::Num(fmt(n("deterministic_stick_slip_severity_pct"), 2)),
+                Cell::Num(fmt(n("samples_above_deterministic"), 0)),
+                Cell::Num(fmt(n("sample_steps_per_s").map(|v| v / 1e6), 2)),
+            ]);
+        }
+    }
+    s.push_str(&table(
+        &[
+            "W̄ob (kN)",
+            "process",
+            "samples",
+            "failed",
+            "mean S_ss (%)",
+            "std (%)",
+            "CoV (%)",
+            "95 % interval (%)",
+            "deterministic S_ss (%)",
+            "samples above deterministic",
+            "10⁶ sample-steps/s",
+        ],
+        &rows,
+        &[],
+    ));
+    let env: &[&str] = &["envelopes.parquet"];
+    let smp: &[&str] = &["samples.parquet"];
+    for st in l.studies("ensembles") {
+        let _ = write!(s, "<h3>W̄ob = {} kN</h3>", fmt(st.weight_on_bit_kn, 0));
+        let mut specs = Vec::new();
+        for (p, name, real, env_fig, tob, psd) in [
+            ("ou", "OU", "4.20", "4.21, 4.22", "4.24", "4.25"),
+            ("cp", "CP", "4.26", "4.27", "4.28", "4.29"),
+        ] {
+            specs.push(FigureSpec::new(
+                format!("realization_{p}"),
+                format!("One realization of the bit speed, {name} process (Fig {real})."),
+                env,
+            ));
+            specs.push(FigureSpec::new(format!("bit_speed_envelope_{p}"), format!("95 % envelope of the bit speed against the deterministic response, {name} process (Figs {env_fig})."), env));
+            specs.push(FigureSpec::new(
+                format!("axial_speed_envelope_{p}"),
+                format!("95 % envelope of the bit axial speed, {name} process."),
+                env,
+            ));
+            specs.push(FigureSpec::new(format!("tob_vs_speed_envelope_{p}"), format!("Stochastic bit–rock interaction: torque on bit against bit speed, {name} process (Fig {tob})."), env));
+            specs.push(FigureSpec::new(format!("psd_envelope_{p}"), format!("Mean power spectral density of the bit speed with its envelope, {name} process (Fig {psd})."), env));
+        }
+        specs.push(FigureSpec::new(
+            "convergence",
+            "Convergence function conv(n_s) of the ensembles (Eq 4.32, Fig 4.17).",
+            smp,
+        ));
+        s.push_str(&figures(l, st, &specs)?);
+    }
+    Ok(s)
+}
+
+fn ecdf_section(l: &Loaded) -> Result<String> {
+    let mut s = String::from(
+        "<p>Empirical cumulative distribution of the stick-slip severity of the samples, with the \
+         deterministic value (Fig 4.30).</p>",
+    );
+    for st in l.studies("ensembles") {
+        let _ = write!(s, "<h3>W̄ob = {} kN</h3>", fmt(st.weight_on_bit_kn, 0));
+        s.push_str(&figures(
+            l,
+            st,
+            &[FigureSpec::new(
+                "severity_ecdf",
+                format!(
+                    "ECDF of S_ss, OU and CP, W̄ob = {} kN (Fig 4.30).",
+                    fmt(st.weight_on_bit_kn, 0)
+                ),
+                &["samples.parquet"],
+            )],
+        )?);
+    }
+    Ok(s)
+}
+
+/// Writes `index.html` into `dir` and returns its path.
+pub fn write(dir: &Path, case: &Case, l: &Loaded) -> Result<PathBuf> {
+    let mut body = String::from("<h1>drillstring — stick-slip study</h1>\n");
+    let contents = [
+        overview(l, case),
+        model::parameters(case, l),
+        modes_section(l)?,
+        deterministic_section(l)?,
+        map_section(l)?,
+        processes_section(l)?,
+        ensembles_section(l)?,
+        ecdf_section(l)?,
+        compare::section(l),
+    ];
+    for ((id, title), content) in SECTIONS.iter().zip(contents) {
+        body.push_str(&section(id, title, &content));
+    }
+    let page = html::page("drillstring report", &SECTIONS, &body);
+    let path = dir.join("index.html");
+    atomic_write(&path, page.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(path)
+}
+
+/// The local files a page links to (`href` values that are neither anchors nor URLs).
+#[cfg(test)]
+pub fn local_links(page: &str) -> Vec<String> {
+    page.split("href=\"")
+        .skip(1)
+        .filter_map(|rest| rest.split('"').next())
+        .filter(|h| !h.starts_with('#') && !h.contains("://"))
+        .map(|h| h.replace("&amp;", "&"))
+        .collect()
+}
