@@ -111,7 +111,7 @@ impl Plan {
             ("60:80:3", "80,110")
         } else {
             // 2.5 kN steps resolve the onset the dissertation places between 68 and 70 kN.
-            ("55:100:19", "70:130:7")
+            ("55:100:19", "70:130:5")
         };
         Plan {
             samples,

@@ -47,6 +47,16 @@ struct Row {
 
 const MISSING: &str = "missing in summary.json";
 
+/// Three decimals, or three significant digits for small values (variances of H).
+fn number(x: f64, signed: bool) -> String {
+    match (x != 0.0 && x.abs() < 0.01, signed) {
+        (true, true) => format!("{x:+.3e}"),
+        (true, false) => format!("{x:.3e}"),
+        (false, true) => format!("{x:+.3}"),
+        (false, false) => format!("{x:.3}"),
+    }
+}
+
 /// A measured value against a reference with a tolerance.
 fn value_row(
     q: &str,
@@ -58,9 +68,11 @@ fn value_row(
 ) -> Row {
     Row {
         quantity: q.into(),
-        dissertation: format!("{reference} {unit}"),
-        measured: measured.map_or(MISSING.into(), |m| format!("{m:.3} {unit}")),
-        difference: measured.map_or("—".into(), |m| format!("{:+.3} {unit}", m - reference)),
+        dissertation: format!("{} {unit}", (reference * 1e6).round() / 1e6),
+        measured: measured.map_or(MISSING.into(), |m| format!("{} {unit}", number(m, false))),
+        difference: measured.map_or("—".into(), |m| {
+            format!("{} {unit}", number(m - reference, true))
+        }),
         agrees: measured.map(|m| (m - reference).abs() <= tol),
         source: source.into(),
     }
@@ -201,7 +213,7 @@ fn rows(l: &Loaded) -> Vec<Row> {
             ),
             (!onsets.is_empty()).then(|| {
                 (
-                    lo < ONSET_KN.1 && hi > ONSET_KN.0,
+                    lo <= ONSET_KN.1 && hi >= ONSET_KN.0,
                     format!(
                         "between {lo} and {hi} kN ({} of the map's speeds)",
                         onsets.len()
