@@ -4,6 +4,7 @@
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use drillstring::config::{Case, ConfigError};
+use drillstring::study::StudyError;
 use drillstring::units::{Dimension, parse_quantity};
 use std::path::{Path, PathBuf};
 
@@ -15,7 +16,7 @@ pub struct BadInput(pub String);
 /// Whether an error is the user's input (exit code 2) rather than a failed run (exit code 1).
 pub fn is_bad_input(err: &anyhow::Error) -> bool {
     err.chain()
-        .any(|e| e.is::<BadInput>() || e.is::<ConfigError>())
+        .any(|e| e.is::<BadInput>() || e.is::<ConfigError>() || e.is::<StudyError>())
 }
 
 /// Simulate the coupled axial–torsional vibration of a drill-string (stick-slip),
@@ -31,8 +32,11 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Run the main study of a case (for now: the modes of the default case).
-    #[command(after_help = "Example:\n  drillstring run\n  drillstring run my_case.toml")]
+    /// The whole study of Chapters 3 and 4 — modes, deterministic runs, stability map, Monte
+    /// Carlo ensembles — written as a self-contained HTML report with its data.
+    #[command(
+        after_help = "Examples:\n  drillstring run\n  drillstring run my_case.toml --out my-report\n  drillstring run --samples 1000 --out full-study\n  drillstring run --quick --quiet"
+    )]
     Run(RunArgs),
     /// Print the default case file, or validate and print a resolved case file.
     #[command(
@@ -64,6 +68,18 @@ pub enum Command {
         after_help = "Examples:\n  drillstring rig --model 1dof --data ../shared/data/lavi-rig-175/rig_175.csv --window 37:41 --out rig1\n  drillstring rig --model 2dof --data 175_completo_1.mat --calibrate --out rig2"
     )]
     Rig(crate::commands::rig::RigArgs),
+    /// Stability map: stick-slip severity over a W̄ob × Ω grid (Figs 3.32/3.33); with
+    /// --samples an ensemble at every point (Fig 4.31). Rerun into the same --out to resume.
+    #[command(
+        after_help = "Examples:\n  drillstring map --wob 60:120:13 --rpm 60:140:9 --out map\n  drillstring map --config damped.toml --out map-damped\n  drillstring map --wob 60:110:11 --rpm 95.5 --samples 100 --process both --out map-mc"
+    )]
+    Map(crate::commands::map::MapArgs),
+    /// Parameter sweep: the case for each value (or the product of values) of any config keys,
+    /// with comparison plots (Figs 3.35–3.41, 4.33–4.35).
+    #[command(
+        after_help = "Examples:\n  drillstring sweep --set damping.alpha=0.1,0.4 --set damping.beta=8e-5,0.008 --zip\n  drillstring sweep --set bit_rock.tucker_wang.b4=7.63e6,9.537e6,11.44e6 --out sweep-b4\n  drillstring sweep --set stochastic.process=ou,cp --set operation.weight_on_bit=68kN,100kN --samples 200"
+    )]
+    Sweep(crate::commands::sweep::SweepArgs),
 }
 
 /// Flags shared by every command that reads a case.
@@ -80,6 +96,22 @@ pub struct RunArgs {
     /// Case file (TOML) merged over the default case.
     #[arg(value_name = "CASE.toml")]
     pub case: Option<PathBuf>,
+    /// Report folder. An existing non-empty folder is kept: the report goes to DIR-<UTC time>
+    /// instead, unless --force.
+    #[arg(long, value_name = "DIR", default_value = "drillstring-report")]
+    pub out: PathBuf,
+    /// Write into DIR even if it holds a previous report (its files are replaced).
+    #[arg(long)]
+    pub force: bool,
+    /// A light smoke-test study: few samples, short stochastic runs, a coarse map.
+    #[arg(long)]
+    pub quick: bool,
+    /// Samples per ensemble (the dissertation used 1000).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(2..))]
+    pub samples: Option<u64>,
+    /// No progress bars or step messages; only the final summary.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// `drillstring config`.
