@@ -524,7 +524,7 @@ fn closest_key(table: &toml::Table, key: &str) -> Option<String> {
 }
 
 /// Every settable dotted key of a table.
-pub fn leaf_keys(table: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+fn leaf_keys(table: &toml::Table, prefix: &str, out: &mut Vec<String>) {
     for (name, value) in table {
         let mut key = prefix.to_string();
         push_segment(&mut key, name);
@@ -542,10 +542,14 @@ pub fn leaf_keys(table: &toml::Table, prefix: &str, out: &mut Vec<String>) {
     }
 }
 
-/// A value as it reads in a legend: numbers in shortest form, strings bare.
+/// A value as it reads in a legend: numbers in shortest form (with an exponent when very large
+/// or small, e.g. `7.6296e6`), strings bare.
 pub fn value_label(value: &toml::Value) -> String {
     match value {
         toml::Value::String(s) => s.clone(),
+        toml::Value::Float(x) if *x != 0.0 && (x.abs() >= 1e5 || x.abs() < 1e-3) => {
+            format!("{x:e}")
+        }
         toml::Value::Float(x) => format!("{x}"),
         other => other.to_string(),
     }
@@ -738,7 +742,7 @@ mod tests {
         assert_eq!(points[2].case.operation.weight_on_bit, 80e3);
         assert_eq!(
             points[5].label(),
-            "operation.weight_on_bit = 100000, operation.top_speed = 10"
+            "operation.weight_on_bit = 1e5, operation.top_speed = 10"
         );
         let err = Study::new(base(), axes, Combination::Zip).unwrap_err();
         assert!(matches!(err, StudyError::LengthMismatch { .. }));

@@ -28,9 +28,9 @@ pub struct MapArgs {
     /// Samples per point: makes a stochastic map (an ensemble at every point).
     #[arg(long, value_name = "N")]
     pub samples: Option<u64>,
-    /// Process of a stochastic map: ou, cp or both.
-    #[arg(long, value_name = "NAME", default_value = "ou")]
-    pub process: String,
+    /// Process of a stochastic map: ou (default), cp or both.
+    #[arg(long, value_name = "NAME")]
+    pub process: Option<String>,
     /// Seed of a stochastic map (sample i depends only on (seed, i)).
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
@@ -119,7 +119,10 @@ fn execute(args: &MapArgs) -> Result<(Grid, GridRun, MapReport)> {
         set_key(&mut table, "stochastic", "seed", toml::Value::Integer(seed));
     }
     let grid = Grid {
-        processes: match (stochastic, args.process.as_str()) {
+        processes: match (stochastic, args.process.as_deref().unwrap_or("ou")) {
+            (false, _) if args.process.is_some() => {
+                return Err(BadInput("--process needs --samples (a stochastic map)".into()).into());
+            }
             (false, _) => vec!["deterministic"],
             (true, "ou") => vec!["ou"],
             (true, "cp") => vec!["cp"],
@@ -333,7 +336,7 @@ mod tests {
             wob: wob.into(),
             rpm: rpm.into(),
             samples: None,
-            process: "ou".into(),
+            process: None,
             seed: None,
             quiet: true,
             out: out.to_path_buf(),

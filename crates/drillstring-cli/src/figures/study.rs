@@ -172,7 +172,7 @@ fn severity_curves(
     };
     let mut spread = Panel {
         x_label,
-        y_label: "Standard deviation of S_ss (%)".into(),
+        y_label: "Std. deviation of severity (%)".into(),
         ..Panel::default()
     };
     for (k, (process, block)) in d.processes.iter().zip(blocks).enumerate() {
@@ -236,7 +236,7 @@ pub struct SweepData<'a> {
     pub law_sweep: bool,
 }
 
-/// Nominal weight on bit of the bit–rock curves, 𝒲ob = 100 kN as in Figs 3.35–3.40, N.
+/// Nominal weight on bit of the bit–rock curves, 𝒲ob = W̄ob = 100 kN as in Figs 3.35–3.40, N.
 const LAW_CURVE_WEIGHT_ON_BIT: f64 = 100e3;
 /// Bit-speed span of the law curves, rad/s (2.5 × the default Ω).
 const LAW_CURVE_SPEED: f64 = 25.0;
@@ -267,13 +267,14 @@ pub fn render_sweep_figures(d: &SweepData<'_>, dir: &Path) -> Result<()> {
                     color: Some(k),
                 }
             })
-            .collect();
+            .collect::<Vec<_>>();
         render(
             &Figure {
-                title: "Bit–rock interaction at 𝒲ob = 100 kN (f_bit = 0)".into(),
+                title: "Bit–rock interaction at WOB = 100 kN (f_bit = 0)".into(),
                 panels: vec![Panel {
                     x_label: "Bit speed (rad/s)".into(),
                     y_label: "Torque on bit (kN m)".into(),
+                    y_range: headroom(&series),
                     series,
                     ..Panel::default()
                 }],
@@ -339,13 +340,14 @@ pub fn render_sweep_figures(d: &SweepData<'_>, dir: &Path) -> Result<()> {
                     color: Some(k),
                 }
             })
-            .collect();
+            .collect::<Vec<_>>();
         render(
             &Figure {
                 title: "Bit speed, end of the steady-state window".into(),
                 panels: vec![Panel {
                     x_label: super::time_axis(),
                     y_label: "Bit speed (rad/s)".into(),
+                    y_range: headroom(&series),
                     series,
                     ..Panel::default()
                 }],
@@ -356,4 +358,14 @@ pub fn render_sweep_figures(d: &SweepData<'_>, dir: &Path) -> Result<()> {
         )?;
     }
     Ok(())
+}
+
+/// A y range from 0 (or the lowest value) to 35 % above the highest, so the legend in the top
+/// corner sits clear of the curves.
+fn headroom(series: &[Series]) -> Option<(f64, f64)> {
+    let values = series.iter().flat_map(|s| &s.y).filter(|v| v.is_finite());
+    let (lo, hi) = values.fold((0.0f64, f64::NEG_INFINITY), |(lo, hi), &v| {
+        (lo.min(v), hi.max(v))
+    });
+    (hi > lo).then_some((lo, hi + 0.35 * (hi - lo)))
 }
