@@ -61,14 +61,14 @@ pub enum StudyError {
     #[error(transparent)]
     Config(#[from] ConfigError),
     /// A point whose case is invalid (e.g. b2 ≥ √(2 b1) for one combination).
-    #[error("study point {index} ({label}): {source}")]
+    #[error("study point {index} ({label}): {error}")]
     Point {
         /// The point's index in grid order.
         index: usize,
         /// Its coordinates.
         label: String,
-        /// Why its case is invalid.
-        source: ConfigError,
+        /// Why its case is invalid (in the message, not a separate cause, so it prints once).
+        error: ConfigError,
     },
 }
 
@@ -324,10 +324,10 @@ impl Study {
                     case: Case::default(),
                 };
                 point.case =
-                    Case::from_table(point.table.clone()).map_err(|source| StudyError::Point {
+                    Case::from_table(point.table.clone()).map_err(|error| StudyError::Point {
                         index,
                         label: point.label(),
-                        source,
+                        error,
                     })?;
                 Ok(point)
             })

@@ -122,7 +122,7 @@ fn execute(args: &SweepArgs) -> Result<(Vec<StudyPoint>, GridRun, SweepReport)> 
     } else {
         Combination::Product
     };
-    let study = Study::new(table, axes, combination).context("--set")?;
+    let study = Study::new(table, axes, combination).context("invalid --set")?;
     let points = study.points()?;
     let (kind, schedule) = if stochastic {
         ("sweep-stochastic", Schedule::Sequential)
