@@ -21,6 +21,11 @@ use std::fmt::Write as _;
 /// maps of Figs 3.32/3.33 and the event whose probability a stochastic map reports, %.
 pub const SEVERE_STICK_SLIP_PCT: f64 = 50.0;
 
+/// S_ss (%) from which a deterministic response counts as stick-slip, for the onset of
+/// Section 3.6.4 ("between 68 and 70 kN"): without stick-slip the bit settles at Ω and S_ss ≈ 0
+/// (0.02 % at 65 kN), so 10 % is clear of any residue of the transient.
+pub const STICK_SLIP_ONSET_PCT: f64 = 10.0;
+
 /// A study that cannot be built, with the offending text.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StudyError {
@@ -61,14 +66,14 @@ pub enum StudyError {
     #[error(transparent)]
     Config(#[from] ConfigError),
     /// A point whose case is invalid (e.g. b2 ≥ √(2 b1) for one combination).
-    #[error("study point {index} ({label}): {source}")]
+    #[error("study point {index} ({label}): {error}")]
     Point {
         /// The point's index in grid order.
         index: usize,
         /// Its coordinates.
         label: String,
-        /// Why its case is invalid.
-        source: ConfigError,
+        /// Why its case is invalid (in the message, not a separate cause, so it prints once).
+        error: ConfigError,
     },
 }
 
@@ -324,10 +329,10 @@ impl Study {
                     case: Case::default(),
                 };
                 point.case =
-                    Case::from_table(point.table.clone()).map_err(|source| StudyError::Point {
+                    Case::from_table(point.table.clone()).map_err(|error| StudyError::Point {
                         index,
                         label: point.label(),
-                        source,
+                        error,
                     })?;
                 Ok(point)
             })
@@ -524,7 +529,7 @@ fn closest_key(table: &toml::Table, key: &str) -> Option<String> {
 }
 
 /// Every settable dotted key of a table.
-pub fn leaf_keys(table: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+fn leaf_keys(table: &toml::Table, prefix: &str, out: &mut Vec<String>) {
     for (name, value) in table {
         let mut key = prefix.to_string();
         push_segment(&mut key, name);
@@ -542,10 +547,14 @@ pub fn leaf_keys(table: &toml::Table, prefix: &str, out: &mut Vec<String>) {
     }
 }
 
-/// A value as it reads in a legend: numbers in shortest form, strings bare.
+/// A value as it reads in a legend: numbers in shortest form (with an exponent when very large
+/// or small, e.g. `7.6296e6`), strings bare.
 pub fn value_label(value: &toml::Value) -> String {
     match value {
         toml::Value::String(s) => s.clone(),
+        toml::Value::Float(x) if *x != 0.0 && (x.abs() >= 1e5 || x.abs() < 1e-3) => {
+            format!("{x:e}")
+        }
         toml::Value::Float(x) => format!("{x}"),
         other => other.to_string(),
     }
@@ -738,7 +747,7 @@ mod tests {
         assert_eq!(points[2].case.operation.weight_on_bit, 80e3);
         assert_eq!(
             points[5].label(),
-            "operation.weight_on_bit = 100000, operation.top_speed = 10"
+            "operation.weight_on_bit = 1e5, operation.top_speed = 10"
         );
         let err = Study::new(base(), axes, Combination::Zip).unwrap_err();
         assert!(matches!(err, StudyError::LengthMismatch { .. }));

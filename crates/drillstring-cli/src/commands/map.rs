@@ -10,7 +10,9 @@ use crate::output::write_json;
 use crate::table::Table;
 use anyhow::{Context, Result};
 use clap::Args;
-use drillstring::study::{Axis, Combination, SEVERE_STICK_SLIP_PCT, Study, parse_grid};
+use drillstring::study::{
+    Axis, Combination, SEVERE_STICK_SLIP_PCT, STICK_SLIP_ONSET_PCT, Study, parse_grid,
+};
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
@@ -28,9 +30,9 @@ pub struct MapArgs {
     /// Samples per point: makes a stochastic map (an ensemble at every point).
     #[arg(long, value_name = "N")]
     pub samples: Option<u64>,
-    /// Process of a stochastic map: ou, cp or both.
-    #[arg(long, value_name = "NAME", default_value = "ou")]
-    pub process: String,
+    /// Process of a stochastic map: ou (default), cp or both.
+    #[arg(long, value_name = "NAME")]
+    pub process: Option<String>,
     /// Seed of a stochastic map (sample i depends only on (seed, i)).
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
@@ -97,9 +99,11 @@ struct MapReport {
     /// Steady-state window of each deterministic run, s.
     window_s: f64,
     /// Deterministic maps, per Ω of `rpm`: the neighbouring W̄ob values (kN) between which S_ss
-    /// first reaches the severe level of §3.6.4, or null when it stays on one side in the grid.
+    /// first reaches `onset_pct` (stick-slip appears), or null when it stays on one side.
     onset_kn: Vec<Option<(f64, f64)>>,
-    /// The severe level, %.
+    /// The S_ss level of the onset, %.
+    onset_pct: f64,
+    /// The severe level of §3.6.4, %.
     severe_pct: f64,
 }
 
@@ -130,7 +134,10 @@ fn execute(args: &MapArgs) -> Result<(Grid, GridRun, MapReport)> {
         set_key(&mut table, "stochastic", "seed", toml::Value::Integer(seed));
     }
     let grid = Grid {
-        processes: match (stochastic, args.process.as_str()) {
+        processes: match (stochastic, args.process.as_deref().unwrap_or("ou")) {
+            (false, _) if args.process.is_some() => {
+                return Err(BadInput("--process needs --samples (a stochastic map)".into()).into());
+            }
             (false, _) => vec!["deterministic"],
             (true, "ou") => vec!["ou"],
             (true, "cp") => vec!["cp"],
@@ -255,17 +262,18 @@ fn report(
                 .map(|j| onset(grid, &result.outcomes, j))
                 .collect()
         },
+        onset_pct: STICK_SLIP_ONSET_PCT,
         severe_pct: SEVERE_STICK_SLIP_PCT,
     }
 }
 
 /// The first pair of neighbouring W̄ob values at the `j`-th Ω between which the deterministic
-/// S_ss reaches [`SEVERE_STICK_SLIP_PCT`] (outcomes are W̄ob-major, see [`Grid::coordinates`]).
+/// S_ss reaches [`STICK_SLIP_ONSET_PCT`] (outcomes are W̄ob-major, see [`Grid::coordinates`]).
 fn onset(grid: &Grid, outcomes: &[Outcome], j: usize) -> Option<(f64, f64)> {
     let n = grid.rpm.len();
     let s = |i: usize| outcomes[i * n + j].scalar("stick_slip_severity_pct");
     (1..grid.wob_kn.len()).find_map(|i| {
-        (s(i - 1) < SEVERE_STICK_SLIP_PCT && s(i) >= SEVERE_STICK_SLIP_PCT)
+        (s(i - 1) < STICK_SLIP_ONSET_PCT && s(i) >= STICK_SLIP_ONSET_PCT)
             .then(|| (grid.wob_kn[i - 1], grid.wob_kn[i]))
     })
 }
@@ -363,7 +371,7 @@ mod tests {
             wob: wob.into(),
             rpm: rpm.into(),
             samples: None,
-            process: "ou".into(),
+            process: None,
             seed: None,
             quiet: true,
             out: out.to_path_buf(),

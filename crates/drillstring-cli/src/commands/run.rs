@@ -274,7 +274,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
             wob: map_wob.into(),
             rpm: map_rpm.into(),
             samples: None,
-            process: "ou".into(),
+            process: None,
             seed: None,
             quiet: bars_off,
             out: out.join("map"),

@@ -206,7 +206,10 @@ fn rows(l: &Loaded) -> Vec<Row> {
         let lo = onsets.iter().map(|o| o.0).fold(f64::INFINITY, f64::min);
         let hi = onsets.iter().map(|o| o.1).fold(f64::NEG_INFINITY, f64::max);
         rows.push(claim_row(
-            "onset of stick-slip (S_ss ≥ 50 %) over the map's Ω",
+            &format!(
+                "onset of stick-slip (S_ss ≥ {} %) over the map's Ω",
+                drillstring::study::STICK_SLIP_ONSET_PCT
+            ),
             &format!(
                 "between {} and {} kN, almost independent of Ω",
                 ONSET_KN.0, ONSET_KN.1
