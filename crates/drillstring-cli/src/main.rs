@@ -13,6 +13,8 @@ mod plot;
 mod progress;
 mod report;
 mod table;
+#[cfg(test)]
+mod test_support;
 
 use clap::Parser;
 use std::process::ExitCode;

@@ -216,25 +216,7 @@ impl MonteCarlo {
         Ok(MonteCarlo {
             case: case.clone(),
             law: law_from_settings(&case.bit_rock, case.operation.weight_on_bit),
-            tucker_wang: match case.bit_rock {
-                BitRockSettings::TuckerWang {
-                    a1,
-                    a2,
-                    a3,
-                    a4,
-                    a5,
-                    epsilon,
-                } => Some(TuckerWang {
-                    a1,
-                    a2,
-                    a3,
-                    a4,
-                    a5,
-                    epsilon,
-                    weight_on_bit: case.operation.weight_on_bit,
-                }),
-                _ => None,
-            },
+            tucker_wang: TuckerWang::from_settings(&case.bit_rock, case.operation.weight_on_bit),
             model,
             process,
             scheme,

@@ -356,14 +356,7 @@ fn print_summary(grid: &Grid, result: &GridRun, report: &MapReport, dir: &Path, 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::time::{SystemTime, UNIX_EPOCH};
-
-    fn temp_dir(tag: &str) -> PathBuf {
-        let nanos = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos());
-        std::env::temp_dir().join(format!("drillstring-{tag}-{}-{nanos}", std::process::id()))
-    }
+    use crate::test_support::temp_dir;
 
     fn args(config: Option<PathBuf>, wob: &str, rpm: &str, out: &Path) -> MapArgs {
         MapArgs {

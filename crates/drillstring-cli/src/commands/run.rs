@@ -464,14 +464,8 @@ fn utc_timestamp(time: SystemTime, iso: bool) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_support::temp_dir;
     use std::time::Duration;
-
-    fn temp_dir(tag: &str) -> PathBuf {
-        let nanos = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos());
-        std::env::temp_dir().join(format!("drillstring-{tag}-{}-{nanos}", std::process::id()))
-    }
 
     fn quick_args(out: &Path) -> RunArgs {
         RunArgs {

@@ -68,20 +68,10 @@ mod tests {
     use super::*;
     use crate::commands::mc::{run_ensemble, selected_processes};
     use crate::commands::modes::{analyse, write_data};
+    use crate::test_support::temp_dir;
     use drillstring::config::Case;
     use drillstring::simulate::{Model, simulate, summarize};
-    use std::path::{Path, PathBuf};
-    use std::time::{SystemTime, UNIX_EPOCH};
-
-    fn temp_dir(tag: &str) -> PathBuf {
-        let nanos = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos());
-        let dir =
-            std::env::temp_dir().join(format!("drillstring-{tag}-{}-{nanos}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("create test directory");
-        dir
-    }
+    use std::path::Path;
 
     /// Every stem has a PNG and an SVG of more than a blank canvas, and the SVG holds `label`.
     fn assert_figures(dir: &Path, stems: &[(&str, &str)]) {

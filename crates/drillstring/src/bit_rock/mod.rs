@@ -140,22 +140,12 @@ pub trait BitRockLaw: Send + Sync + std::fmt::Debug {
 /// Builds the configured law for the weight on bit `weight_on_bit` (N).
 pub fn law_from_settings(settings: &BitRockSettings, weight_on_bit: f64) -> Box<dyn BitRockLaw> {
     match *settings {
-        BitRockSettings::TuckerWang {
-            a1,
-            a2,
-            a3,
-            a4,
-            a5,
-            epsilon,
-        } => Box::new(TuckerWang {
-            a1,
-            a2,
-            a3,
-            a4,
-            a5,
-            epsilon,
-            weight_on_bit,
-        }),
+        BitRockSettings::TuckerWang { .. } => {
+            match TuckerWang::from_settings(settings, weight_on_bit) {
+                Some(law) => Box::new(law),
+                None => unreachable!("Tucker–Wang settings build a Tucker–Wang law"),
+            }
+        }
         BitRockSettings::Model2 { mu, alpha1, alpha2 } => Box::new(Model2 {
             mu,
             alpha1,

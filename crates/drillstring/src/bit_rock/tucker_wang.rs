@@ -1,6 +1,7 @@
 //! The Tucker & Wang bit–rock law with regularization, Eqs (3.30)–(3.34).
 
 use super::{BitLoad, BitLoadJacobian, BitMotion, BitRockLaw};
+use crate::config::BitRockSettings;
 
 /// Tucker & Wang (1999), regularized as in the dissertation, Eqs (3.32)–(3.34):
 ///
@@ -37,6 +38,29 @@ pub struct TuckerWang {
 impl TuckerWang {
     /// Floor of |w| in the axial damper coefficient, rad/s.
     pub const MIN_SPEED: f64 = 1e-6;
+
+    /// The law of `settings` at weight on bit `weight_on_bit` (N), if they are Tucker–Wang's.
+    pub fn from_settings(settings: &BitRockSettings, weight_on_bit: f64) -> Option<TuckerWang> {
+        match *settings {
+            BitRockSettings::TuckerWang {
+                a1,
+                a2,
+                a3,
+                a4,
+                a5,
+                epsilon,
+            } => Some(TuckerWang {
+                a1,
+                a2,
+                a3,
+                a4,
+                a5,
+                epsilon,
+                weight_on_bit,
+            }),
+            _ => None,
+        }
+    }
 
     /// The dissertation's coefficients (Section 3.3) at weight on bit `weight_on_bit` (N).
     pub fn dissertation(weight_on_bit: f64) -> TuckerWang {
