@@ -1,12 +1,13 @@
 //! Progress bars for anything that takes more than a second: shown on a terminal only (never
-//! when stderr is redirected, so logs and pipes stay clean).
+//! when stdout or stderr is redirected, so logs and pipes stay clean).
 
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 
-/// A bar over `total` units labelled `what`; hidden unless stderr is a terminal and not `quiet`.
+/// A bar over `total` units labelled `what`; hidden with `quiet` or unless both stdout and
+/// stderr are terminals.
 pub fn bar(total: u64, what: &str, unit: &str, quiet: bool) -> ProgressBar {
-    if quiet || !std::io::stderr().is_terminal() {
+    if quiet || !std::io::stdout().is_terminal() || !std::io::stderr().is_terminal() {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::new(total);
