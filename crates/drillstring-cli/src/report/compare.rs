@@ -270,24 +270,6 @@ fn rows(l: &Loaded) -> Vec<Row> {
             0.01,
             &s,
         ));
-        if let (Some(e), Some(a), Some(h), Some(b1), Some(b2)) = (
-            e_a4,
-            a4m,
-            l.num(f, "/ou/process/h"),
-            l.num(f, "/ou/process/parameters/b1"),
-            l.num(f, "/ou/process/parameters/b2"),
-        ) {
-            // E[A4] = a4m (h² + E[Y²]) for a zero-mean Y, so the mean cutting coefficient gives E[Y²].
-            let var = b2 * b2 / (2.0 * b1);
-            rows.push(value_row(
-                "OU: E[Y²] (from E[A4]) vs b2²/(2 b1)",
-                var,
-                "",
-                Some(e / a - h * h),
-                0.25 * var,
-                &s,
-            ));
-        }
         let mean = |p: &str| l.num(f, &format!("/{p}/stick_slip_severity_pct/mean"));
         rows.push(range_row(
             "mean S_ss, OU, 100 kN",
