@@ -156,7 +156,7 @@ impl fmt::Display for UnitError {
 
 impl std::error::Error for UnitError {}
 
-/// Reads "<number> [unit]" as a value of `dimension` in SI units.
+/// Reads "`<number> [unit]`" as a value of `dimension` in SI units.
 ///
 /// With no unit the number is taken to be already in `default_unit` (which must be one of the
 /// dimension's symbols, or the SI symbol). White space between number and unit is optional.

@@ -7,7 +7,7 @@ use crate::linalg::{DenseLu, Singular};
 
 /// I θ̈ + c_t θ̇ + k_t θ = −t_bit(θ̇) + c_t Ω + k_t Ω t, Eq (A.1), with θ = θ_bit (rad), the top
 /// driven at the constant speed Ω and t_bit from [`Rig1Dof`] (Eq A.11) at a constant weight on
-/// bit. The state is q = [θ_bit], v = [θ̇_bit].
+/// bit. The state is q = (θ_bit), v = (θ̇_bit).
 #[derive(Debug, Clone)]
 pub struct OneDofRig {
     /// Inertia, damping, stiffness and top speed (Table A.1).
