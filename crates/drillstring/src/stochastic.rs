@@ -264,29 +264,9 @@ impl Stepper {
         match (self.choice, &self.exp) {
             (SchemeChoice::ExponentialImplicit, Some(c)) => c.step(sys, state, dt, xi)?,
             (SchemeChoice::ModifiedHeun, _) => {
-                ModifiedHeun.step_inplace(
-                    sys,
-                    state.time,
-                    &mut state.x,
-                    dt,
-                    dt.sqrt() * xi,
-                    &mut self.workspace,
-                );
-                state.time += dt;
-                (state.motion, state.load) = load_of(sys, &state.x);
+                explicit_step(&ModifiedHeun, sys, state, dt, xi, &mut self.workspace)
             }
-            _ => {
-                EulerMaruyama.step_inplace(
-                    sys,
-                    state.time,
-                    &mut state.x,
-                    dt,
-                    dt.sqrt() * xi,
-                    &mut self.workspace,
-                );
-                state.time += dt;
-                (state.motion, state.load) = load_of(sys, &state.x);
-            }
+            _ => explicit_step(&EulerMaruyama, sys, state, dt, xi, &mut self.workspace),
         }
         let w = state.motion.angular_speed;
         let within = w.abs() <= MAX_BIT_SPEED;
@@ -295,6 +275,24 @@ impl Stepper {
         }
         Ok(())
     }
+}
+
+/// One step of a generic explicit scheme on the whole state, then the bit motion and load.
+fn explicit_step<S, L, P>(
+    scheme: &S,
+    sys: &StochasticDrillString<'_, L, P>,
+    state: &mut SampleState,
+    dt: f64,
+    xi: f64,
+    workspace: &mut StageWorkspace,
+) where
+    S: Scheme<Workspace = StageWorkspace>,
+    L: BitRockLaw + ?Sized,
+    P: Process + ?Sized,
+{
+    scheme.step_inplace(sys, state.time, &mut state.x, dt, dt.sqrt() * xi, workspace);
+    state.time += dt;
+    (state.motion, state.load) = load_of(sys, &state.x);
 }
 
 /// The bit motion and load at state x.
