@@ -61,50 +61,45 @@ pub fn parameter_names(kind: RigModelKind) -> &'static [&'static str] {
     }
 }
 
-/// The case's values of the calibrated parameters (SI units).
-pub fn parameters_of(case: &RigCase) -> Vec<f64> {
+/// The calibrated parameters of the case's model, in the order of [`parameter_names`]: the one
+/// list that both reading and setting parameter vectors go through.
+fn parameter_fields(case: &mut RigCase) -> Vec<&mut f64> {
     match case.model {
         RigModelKind::OneDof => {
-            let l = &case.one_dof;
-            vec![l.b0, l.b1, l.b2, l.b3]
+            let l = &mut case.one_dof;
+            vec![&mut l.b0, &mut l.b1, &mut l.b2, &mut l.b3]
         }
         RigModelKind::TwoDof => {
-            let l = &case.two_dof;
+            let l = &mut case.two_dof;
             vec![
-                l.a1,
-                l.a2,
-                l.a3,
-                l.a4,
-                l.a5,
-                l.epsilon,
-                l.mean_jack_force,
-                l.jack_amplitude,
+                &mut l.a1,
+                &mut l.a2,
+                &mut l.a3,
+                &mut l.a4,
+                &mut l.a5,
+                &mut l.epsilon,
+                &mut l.mean_jack_force,
+                &mut l.jack_amplitude,
             ]
         }
     }
 }
 
+/// The case's values of the calibrated parameters (SI units).
+pub fn parameters_of(case: &RigCase) -> Vec<f64> {
+    parameter_fields(&mut case.clone())
+        .into_iter()
+        .map(|v| *v)
+        .collect()
+}
+
 /// The case with the calibrated parameters set to `p` (order of [`parameter_names`]).
 pub fn with_parameters(case: &RigCase, p: &[f64]) -> RigCase {
     let mut c = case.clone();
-    match c.model {
-        RigModelKind::OneDof => {
-            let l = &mut c.one_dof;
-            [l.b0, l.b1, l.b2, l.b3] = [p[0], p[1], p[2], p[3]];
-        }
-        RigModelKind::TwoDof => {
-            let l = &mut c.two_dof;
-            [
-                l.a1,
-                l.a2,
-                l.a3,
-                l.a4,
-                l.a5,
-                l.epsilon,
-                l.mean_jack_force,
-                l.jack_amplitude,
-            ] = [p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]];
-        }
+    let fields = parameter_fields(&mut c);
+    debug_assert_eq!(fields.len(), p.len(), "one value per calibrated parameter");
+    for (field, &value) in fields.into_iter().zip(p) {
+        *field = value;
     }
     c
 }
