@@ -3,6 +3,8 @@
 //! Prints wall time and work per second (steps/s, sample-steps/s) and the peak resident memory,
 //! so regressions show. `DRILLSTRING_BENCH_SAMPLES` sets the Monte Carlo sample count
 //! (default 1000, the SPEC's target case); `DRILLSTRING_BENCH_REPEATS` the deterministic repeats.
+//! A plain argument keeps only the benchmarks whose name contains it:
+//! `cargo bench -p drillstring -- "Monte Carlo ou"`.
 
 use drillstring::config::Case;
 use drillstring::ensemble::{EnsembleStatistics, MonteCarlo, run_samples};
@@ -46,17 +48,28 @@ fn deterministic(label: &str, toml: &str, repeats: u64) {
 }
 
 fn main() {
+    // `cargo bench` passes `--bench`; any other argument is a name filter.
+    let filter = std::env::args()
+        .skip(1)
+        .find(|a| !a.starts_with("--"))
+        .unwrap_or_default();
+    let selected = |name: &str| name.contains(filter.as_str());
     let repeats = env_u64("DRILLSTRING_BENCH_REPEATS", 5);
     println!("threads: {}", rayon::current_num_threads());
-    deterministic("reduced model, 250 s, 100 kN", "", repeats);
-    deterministic(
-        "full 98-DOF model, 250 s, 100 kN",
-        "[model]\nkind = \"full\"",
-        repeats.min(3),
-    );
+    let reduced = "reduced model, 250 s, 100 kN";
+    if selected(reduced) {
+        deterministic(reduced, "", repeats);
+    }
+    let full = "full 98-DOF model, 250 s, 100 kN";
+    if selected(full) {
+        deterministic(full, "[model]\nkind = \"full\"", repeats.min(3));
+    }
 
     let samples = env_u64("DRILLSTRING_BENCH_SAMPLES", 1000);
     for process in ["ou", "cp"] {
+        if !selected(&format!("Monte Carlo {process}")) {
+            continue;
+        }
         let case = Case::from_toml(&format!(
             "[stochastic]\nprocess = \"{process}\"\nsamples = {samples}"
         ))

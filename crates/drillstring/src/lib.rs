@@ -15,6 +15,7 @@ pub mod config;
 pub mod ensemble;
 pub mod fe;
 pub mod integrate;
+pub mod lanes;
 pub mod linalg;
 pub mod modal;
 pub mod process;

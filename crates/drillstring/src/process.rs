@@ -9,6 +9,7 @@
 //!
 //! Units: time in s, bit speed w in rad/s, H and h dimensionless, a₄ₘ in N rad.
 
+use crate::lanes::Lanes;
 use crate::rng::NoiseStream;
 
 /// Mean cutting coefficient a₄ₘ of the Tucker–Wang law used in §4.3 (N rad).
@@ -120,12 +121,11 @@ pub trait Process {
     /// For the coupled process κ = ν₁w², σ = ν₂w, which is the brief's
     /// G⁺ = G e^{−ν₁w²dt} + ν₂w √((1 − e^{−2ν₁w²dt})/(2ν₁w²)) ξ. The variance factor is evaluated
     /// as dt·(−expm1(−2κdt))/(2κdt), which tends to dt without a 0/0 as κ → 0 (bit at rest, where
-    /// the coupled process freezes: σ = 0 too).
+    /// the coupled process freezes: σ = 0 too); see [`transition_factors`].
     fn exact_step(&self, h_value: f64, bit_speed: f64, dt: f64, xi: f64) -> f64 {
         let LinearCoefficients { rate, intensity } = self.coefficients(bit_speed);
-        let x = 2.0 * rate * dt;
-        let relative = if x == 0.0 { 1.0 } else { -(-x).exp_m1() / x };
-        h_value * (-rate * dt).exp() + intensity * (dt * relative).sqrt() * xi
+        let (decay, spread) = transition_factors(Lanes::<1>::from(rate), dt);
+        h_value * decay.get() + intensity * spread.get() * xi
     }
 
     /// Stationary variance σ(w)²/(2κ(w)) of H at a constant bit speed (Eqs 4.5, 4.22), or `None`
@@ -278,6 +278,20 @@ impl Process for CoupledProcess {
 pub fn cutting_coefficient(a4m: f64, h: f64, h_value: f64) -> f64 {
     let s = h + h_value;
     a4m * s * s
+}
+
+/// The factors of the exact transition over `dt` seconds at rate κ, lane by lane:
+/// (e^{−κ dt}, √(dt·(1 − e^{−2κ dt})/(2κ dt))), so that H⁺ = H·decay + σ·spread·ξ.
+///
+/// The variance factor (1 − e^{−x})/x is continuous at x = 2κ dt = 0 (a bit at rest freezes the
+/// coupled process), and both factors use the machine-independent functions of
+/// [`crate::lanes`], so an ensemble's numbers do not depend on the platform's math library.
+#[inline(always)]
+pub fn transition_factors<const W: usize>(rate: Lanes<W>, dt: f64) -> (Lanes<W>, Lanes<W>) {
+    let y = rate * dt;
+    let decay = (-y).exp();
+    let spread = ((y * 2.0).one_minus_exp_neg_over() * dt).sqrt();
+    (decay, spread)
 }
 
 /// Pre-simulates H from H = 0 for `duration` seconds at the constant bit speed `bit_speed`

@@ -10,7 +10,7 @@
 //! Reference: J. K. Salmon, M. A. Moraes, R. O. Dror, D. E. Shaw, "Parallel random numbers:
 //! as easy as 1, 2, 3", Proc. SC11 (2011), and the Random123 library (`philox.h`).
 
-use std::f64::consts::TAU;
+use crate::lanes::Lanes;
 
 /// Philox multipliers and Weyl key increments (Random123 `PHILOX_M4x32_0/1`, `PHILOX_W32_0/1`).
 const PHILOX_M0: u32 = 0xD251_1F53;
@@ -26,6 +26,13 @@ const PHILOX_W1: u32 = 0xBB67_AE85;
 /// of the counter for a fixed key, so distinct counters never collide. Checked against the
 /// Random123 known-answer vectors in this module's tests.
 pub fn philox4x32_10(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
+    philox4x32_10_lanes(counter.map(|word| [word]), key).map(|[word]| word)
+}
+
+/// [`philox4x32_10`] on L counters at once (word-major: `counter[w][l]` is word w of lane l),
+/// in integer arithmetic the compiler vectorizes across lanes.
+#[inline(always)]
+pub fn philox4x32_10_lanes<const L: usize>(counter: [[u32; L]; 4], key: [u32; 2]) -> [[u32; L]; 4] {
     let mut c = counter;
     let mut k = key;
     for round in 0..10 {
@@ -33,11 +40,18 @@ pub fn philox4x32_10(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
             k[0] = k[0].wrapping_add(PHILOX_W0);
             k[1] = k[1].wrapping_add(PHILOX_W1);
         }
-        let p0 = u64::from(PHILOX_M0) * u64::from(c[0]);
-        let p1 = u64::from(PHILOX_M1) * u64::from(c[2]);
-        let (hi0, lo0) = ((p0 >> 32) as u32, p0 as u32);
-        let (hi1, lo1) = ((p1 >> 32) as u32, p1 as u32);
-        c = [hi1 ^ c[1] ^ k[0], lo1, hi0 ^ c[3] ^ k[1], lo0];
+        let mut next = [[0u32; L]; 4];
+        for l in 0..L {
+            let p0 = u64::from(PHILOX_M0) * u64::from(c[0][l]);
+            let p1 = u64::from(PHILOX_M1) * u64::from(c[2][l]);
+            let (hi0, lo0) = ((p0 >> 32) as u32, p0 as u32);
+            let (hi1, lo1) = ((p1 >> 32) as u32, p1 as u32);
+            next[0][l] = hi1 ^ c[1][l] ^ k[0];
+            next[1][l] = lo1;
+            next[2][l] = hi0 ^ c[3][l] ^ k[1];
+            next[3][l] = lo0;
+        }
+        c = next;
     }
     c
 }
@@ -124,29 +138,108 @@ impl NoiseStream {
     ///
     /// Never returns 0 (so `ln u` is finite in Box–Muller) nor 1, and is symmetric about ½.
     pub fn next_f64(&mut self) -> f64 {
-        ((self.next_u64() >> 11) as f64 + 0.5) * INV_2_POW_53
+        open_unit(self.next_u64())
     }
 
-    /// A standard normal variate N(0, 1) by the Box–Muller transform
-    /// (G. E. P. Box, M. E. Muller, Ann. Math. Stat. 29(2), 1958):
-    /// with u₁, u₂ from [`Self::next_f64`], r = √(−2 ln u₁), φ = 2π u₂,
-    /// z₁ = r cos φ and z₂ = r sin φ.
-    ///
-    /// Both normals are used: z₁ is returned and z₂ on the next call, so each pair of calls
-    /// consumes exactly one Philox block. The mapping from raw bits to normals is fixed here
-    /// (no external distribution crate), so results only change if this code does; they use
-    /// the platform's `ln`, `sqrt`, `sin` and `cos`, which can differ in the last bit between
-    /// platforms' math libraries.
+    /// A standard normal variate N(0, 1) by the Box–Muller transform of one Philox block
+    /// ([`box_muller`]): the first call of a pair returns z₁ = r cos φ and keeps z₂ = r sin φ
+    /// for the second, so each pair of calls consumes exactly one block.
     pub fn next_normal(&mut self) -> f64 {
         if let Some(z) = self.spare_normal.take() {
             return z;
         }
-        let u1 = self.next_f64();
-        let u2 = self.next_f64();
-        let r = (-2.0 * u1.ln()).sqrt();
-        let (sin, cos) = (TAU * u2).sin_cos();
-        self.spare_normal = Some(r * sin);
-        r * cos
+        let first = self.next_u64();
+        let second = self.next_u64();
+        let (cos, sin) = box_muller::<1>([first], [second]);
+        self.spare_normal = Some(sin.get());
+        cos.get()
+    }
+}
+
+/// The uniform on the open interval (0, 1) of 64 raw bits: the top 53 bits placed at the
+/// centre of their 2⁻⁵³-wide cell, `(⌊u/2¹¹⌋ + ½)·2⁻⁵³`. Never 0 (so ln u is finite in
+/// Box–Muller) nor 1, and symmetric about ½.
+#[inline(always)]
+fn open_unit(bits: u64) -> f64 {
+    ((bits >> 11) as f64 + 0.5) * INV_2_POW_53
+}
+
+/// Two standard normals per lane by the Box–Muller transform (G. E. P. Box, M. E. Muller,
+/// Ann. Math. Stat. 29(2), 1958): with u₁, u₂ the open uniforms of `first` and `second`,
+/// r = √(−2 ln u₁), φ = 2π u₂, it returns (r cos φ, r sin φ).
+///
+/// ln, sin and cos come from [`crate::lanes`], not the platform's math library, so the normals
+/// of a (seed, sample, stream) are the same on every machine, and lane l of an L-wide call is the
+/// one-lane result.
+#[inline(always)]
+pub fn box_muller<const L: usize>(first: [u64; L], second: [u64; L]) -> (Lanes<L>, Lanes<L>) {
+    let mut u1 = [0.0; L];
+    let mut u2 = [0.0; L];
+    for l in 0..L {
+        u1[l] = open_unit(first[l]);
+        u2[l] = open_unit(second[l]);
+    }
+    let (u1, u2) = (Lanes(u1), Lanes(u2));
+    let r = (u1.ln() * -2.0).sqrt();
+    let (sin, cos) = u2.sin_cos_turns();
+    (r * cos, r * sin)
+}
+
+/// The Wiener streams of L samples drawn in lock-step: lane l yields exactly the normals of
+/// `NoiseStream::new(seed, sample_indices[l], stream)`, a whole Philox block per lane every
+/// second draw.
+#[derive(Debug, Clone)]
+pub struct LaneNoise<const L: usize> {
+    key: [u32; 2],
+    counter: [[u32; L]; 4],
+    spare: Option<Lanes<L>>,
+    blocks_left: bool,
+}
+
+impl<const L: usize> LaneNoise<L> {
+    /// The stream `stream` of each sample in `sample_indices`, in the ensemble keyed by `seed`.
+    pub fn new(seed: u64, sample_indices: [u64; L], stream: u32) -> LaneNoise<L> {
+        LaneNoise {
+            key: [seed as u32, (seed >> 32) as u32],
+            counter: [
+                [0; L],
+                [stream; L],
+                sample_indices.map(|i| i as u32),
+                sample_indices.map(|i| (i >> 32) as u32),
+            ],
+            spare: None,
+            blocks_left: true,
+        }
+    }
+
+    /// One standard normal per lane.
+    ///
+    /// # Panics
+    /// After 2³³ draws, like [`NoiseStream`].
+    #[inline(always)]
+    pub fn next_normal(&mut self) -> Lanes<L> {
+        if let Some(z) = self.spare.take() {
+            return z;
+        }
+        assert!(
+            self.blocks_left,
+            "LaneNoise exhausted: all 2^32 blocks of stream {} were used",
+            self.counter[1][0]
+        );
+        let out = philox4x32_10_lanes(self.counter, self.key);
+        let mut first = [0u64; L];
+        let mut second = [0u64; L];
+        for l in 0..L {
+            first[l] = u64::from(out[0][l]) | (u64::from(out[1][l]) << 32);
+            second[l] = u64::from(out[2][l]) | (u64::from(out[3][l]) << 32);
+        }
+        match self.counter[0][0].checked_add(1) {
+            Some(next) => self.counter[0] = [next; L],
+            None => self.blocks_left = false,
+        }
+        let (cos, sin) = box_muller(first, second);
+        self.spare = Some(sin);
+        cos
     }
 }
 
@@ -292,6 +385,36 @@ mod tests {
             lagged.abs() < 4.0 / (n as f64).sqrt(),
             "lag-1 correlation {lagged}"
         );
+    }
+
+    #[test]
+    fn lane_noise_draws_each_lane_s_own_stream() {
+        let indices = [0, 1, 7, 1 << 32, 5, 123_456_789_012, 2, 3];
+        let mut lanes = LaneNoise::new(77, indices, 4);
+        let mut scalar: Vec<NoiseStream> = indices
+            .iter()
+            .map(|&i| NoiseStream::new(77, i, 4))
+            .collect();
+        for _ in 0..1001 {
+            let z = lanes.next_normal();
+            for (l, stream) in scalar.iter_mut().enumerate() {
+                assert_eq!(z.0[l], stream.next_normal());
+            }
+        }
+    }
+
+    #[test]
+    fn box_muller_uses_the_platform_independent_functions_accurately() {
+        // Against the math library's ln, sin and cos: the same normals to a few ulp.
+        let mut s = NoiseStream::new(5, 6, 7);
+        for _ in 0..10_000 {
+            let (a, b) = (s.next_u64(), s.next_u64());
+            let (cos, sin) = box_muller::<1>([a], [b]);
+            let r = (-2.0 * open_unit(a).ln()).sqrt();
+            let (rs, rc) = (std::f64::consts::TAU * open_unit(b)).sin_cos();
+            assert!((cos.get() - r * rc).abs() <= 1e-14 * r.max(1.0));
+            assert!((sin.get() - r * rs).abs() <= 1e-14 * r.max(1.0));
+        }
     }
 
     #[test]

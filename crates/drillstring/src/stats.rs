@@ -215,6 +215,23 @@ pub fn quantile(values: &[f64], p: f64) -> f64 {
     quantile_sorted(&sorted_copy(values), p)
 }
 
+/// Quantile `p` ∈ [0, 1] by the R-7 definition, found by selection instead of a full sort: the
+/// same value as [`quantile_sorted`] on the sorted values (order statistics do not depend on
+/// how they are found), in O(n). Reorders `values`; NaNs order as [`f64::total_cmp`] puts them.
+pub fn quantile_select(values: &mut [f64], p: f64) -> f64 {
+    if values.is_empty() || !(0.0..=1.0).contains(&p) {
+        return f64::NAN;
+    }
+    let h = (values.len() - 1) as f64 * p;
+    let lo = h.floor() as usize;
+    let frac = h - lo as f64;
+    let (_, &mut low, upper) = values.select_nth_unstable_by(lo, f64::total_cmp);
+    match upper.iter().copied().min_by(f64::total_cmp) {
+        Some(hi) if frac > 0.0 => low + frac * (hi - low),
+        _ => low,
+    }
+}
+
 fn sorted_copy(values: &[f64]) -> Vec<f64> {
     let mut sorted = values.to_vec();
     sorted.sort_unstable_by(f64::total_cmp);
@@ -458,6 +475,24 @@ pub fn fraction_below(x: &[f64], threshold: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn quantile_by_selection_equals_quantile_of_the_sorted_values() {
+        let values: Vec<f64> = (0..1001)
+            .map(|k| ((k * 7919) % 1009) as f64 * 0.37 - 50.0)
+            .collect();
+        let sorted = sorted_copy(&values);
+        for &p in &[0.0, 0.025, 0.25, 0.5, 0.75, 0.975, 1.0, 0.3333] {
+            let mut scratch = values.clone();
+            assert_eq!(
+                quantile_select(&mut scratch, p),
+                quantile_sorted(&sorted, p),
+                "p = {p}"
+            );
+        }
+        assert!(quantile_select(&mut [], 0.5).is_nan());
+        assert!(quantile_select(&mut [1.0], 1.5).is_nan());
+    }
     use std::f64::consts::PI;
 
     /// SplitMix64 + Box–Muller: a fixed, dependency-free normal stream for the noise tests.

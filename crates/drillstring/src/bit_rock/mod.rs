@@ -14,42 +14,96 @@ pub use rig_1dof::Rig1Dof;
 pub use tucker_wang::TuckerWang;
 
 use crate::config::BitRockSettings;
+use crate::lanes::Lanes;
 
-/// The bit's motion, SI units.
+/// The bit's motion, SI units; `T` is `f64`, or [`Lanes`] for samples advanced in lock-step.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct BitMotion {
+pub struct BitMotion<T = f64> {
     /// Axial speed u̇_bit, m/s (positive downward, i.e. drilling).
-    pub axial_speed: f64,
+    pub axial_speed: T,
     /// Angular speed θ̇_bit, rad/s (positive in the drilling direction).
-    pub angular_speed: f64,
+    pub angular_speed: T,
     /// Angle θ_bit, rad.
-    pub angle: f64,
+    pub angle: T,
 }
 
 /// What the rock does to the bit.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct BitLoad {
+pub struct BitLoad<T = f64> {
     /// Axial force fluctuation f_bit around W̄ob, N (applied as −f_bit, i.e. upward when positive).
-    pub axial_force: f64,
+    pub axial_force: T,
     /// Torque on bit t_bit, N m (applied as −t_bit, i.e. opposing positive rotation).
-    pub torque: f64,
+    pub torque: T,
 }
 
 /// Partial derivatives of a [`BitLoad`] with respect to the [`BitMotion`].
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct BitLoadJacobian {
+pub struct BitLoadJacobian<T = f64> {
     /// ∂f_bit/∂u̇, N s/m.
-    pub force_axial_speed: f64,
+    pub force_axial_speed: T,
     /// ∂f_bit/∂θ̇, N s/rad.
-    pub force_angular_speed: f64,
+    pub force_angular_speed: T,
     /// ∂f_bit/∂θ, N/rad.
-    pub force_angle: f64,
+    pub force_angle: T,
     /// ∂t_bit/∂u̇, N s.
-    pub torque_axial_speed: f64,
+    pub torque_axial_speed: T,
     /// ∂t_bit/∂θ̇, N m s/rad.
-    pub torque_angular_speed: f64,
+    pub torque_angular_speed: T,
     /// ∂t_bit/∂θ, N m/rad.
-    pub torque_angle: f64,
+    pub torque_angle: T,
+}
+
+impl<const W: usize> BitMotion<Lanes<W>> {
+    /// Lane `l`'s motion.
+    #[inline(always)]
+    pub fn lane(&self, l: usize) -> BitMotion {
+        BitMotion {
+            axial_speed: self.axial_speed.0[l],
+            angular_speed: self.angular_speed.0[l],
+            angle: self.angle.0[l],
+        }
+    }
+}
+
+/// A law evaluated on W samples at once (the lock-step Monte Carlo kernel).
+///
+/// Lane l of the result must be what the law gives for lane l alone, whatever W is, so that
+/// grouping samples never changes their numbers. [`TuckerWang`] evaluates its formulas on the
+/// lanes directly; any other law is evaluated lane by lane through its [`BitRockLaw`] methods.
+pub trait LaneLaw {
+    /// Load and Jacobian per lane, as [`BitRockLaw::load_and_jacobian`].
+    fn load_and_jacobian_lanes<const W: usize>(
+        &self,
+        motion: &BitMotion<Lanes<W>>,
+        cutting_factor: Lanes<W>,
+    ) -> (BitLoad<Lanes<W>>, BitLoadJacobian<Lanes<W>>);
+}
+
+impl LaneLaw for dyn BitRockLaw + '_ {
+    #[inline(always)]
+    fn load_and_jacobian_lanes<const W: usize>(
+        &self,
+        motion: &BitMotion<Lanes<W>>,
+        cutting_factor: Lanes<W>,
+    ) -> (BitLoad<Lanes<W>>, BitLoadJacobian<Lanes<W>>) {
+        let each: [(BitLoad, BitLoadJacobian); W] =
+            std::array::from_fn(|l| self.load_and_jacobian(&motion.lane(l), cutting_factor.0[l]));
+        let lanes = |f: fn(&(BitLoad, BitLoadJacobian)) -> f64| Lanes(each.each_ref().map(f));
+        (
+            BitLoad {
+                axial_force: lanes(|e| e.0.axial_force),
+                torque: lanes(|e| e.0.torque),
+            },
+            BitLoadJacobian {
+                force_axial_speed: lanes(|e| e.1.force_axial_speed),
+                force_angular_speed: lanes(|e| e.1.force_angular_speed),
+                force_angle: lanes(|e| e.1.force_angle),
+                torque_axial_speed: lanes(|e| e.1.torque_axial_speed),
+                torque_angular_speed: lanes(|e| e.1.torque_angular_speed),
+                torque_angle: lanes(|e| e.1.torque_angle),
+            },
+        )
+    }
 }
 
 /// A bit–rock interaction law at a fixed operating point (its W̄ob is part of the law).

@@ -1,7 +1,8 @@
 //! The Tucker & Wang bit–rock law with regularization, Eqs (3.30)–(3.34).
 
-use super::{BitLoad, BitLoadJacobian, BitMotion, BitRockLaw};
+use super::{BitLoad, BitLoadJacobian, BitMotion, BitRockLaw, LaneLaw};
 use crate::config::BitRockSettings;
+use crate::lanes::Lanes;
 
 /// Tucker & Wang (1999), regularized as in the dissertation, Eqs (3.32)–(3.34):
 ///
@@ -75,17 +76,92 @@ impl TuckerWang {
         }
     }
 
-    /// Axial damper coefficient 1/(a2 Z²) and its derivative with respect to w.
-    #[inline]
-    fn damper(&self, w: f64) -> (f64, f64) {
+    /// The pieces of Eqs (3.33)–(3.34) shared by the load and its Jacobian, with two divisions
+    /// per lane: 1/s for s = w² + ε² and 1/w² (floored at [`Self::MIN_SPEED`]²).
+    #[inline(always)]
+    fn terms<const W: usize>(&self, w: Lanes<W>) -> Terms<W> {
         let e2 = self.epsilon * self.epsilon;
+        let floor = Self::MIN_SPEED * Self::MIN_SPEED;
+        let inv_a2 = 1.0 / self.a2;
         let w2 = w * w;
-        if w2 > Self::MIN_SPEED * Self::MIN_SPEED {
-            ((w2 + e2) / (self.a2 * w2), -2.0 * e2 / (self.a2 * w2 * w))
-        } else {
-            let f2 = Self::MIN_SPEED * Self::MIN_SPEED;
-            ((w2 + e2) / (self.a2 * f2), 2.0 * w / (self.a2 * f2))
+        let s = w2 + e2;
+        let inv_s = Lanes::splat(1.0) / s;
+        let root = s.sqrt();
+        let above = Lanes::splat(floor).lt(w2);
+        let inv_w2 = Lanes::splat(1.0) / Lanes::select(above, w2, Lanes::splat(floor));
+        // d/dw of (w² + ε²)/(a2 w²) is −2ε²/(a2 w³), with 1/w = w·(1/w²); below the floor the
+        // denominator is constant and the derivative is 2w/(a2·floor).
+        let slope = Lanes::select(
+            above,
+            inv_w2 * (-2.0 * e2 * inv_a2) * (w * inv_w2),
+            w * (2.0 * inv_a2 / floor),
+        );
+        Terms {
+            w2,
+            inv_s,
+            root,
+            inv_root: root * inv_s,
+            damper: s * inv_w2 * inv_a2,
+            damper_slope: slope,
         }
+    }
+
+    /// f_bit and t_bit of Eqs (3.33)–(3.34) on each lane, given the shared terms.
+    #[inline(always)]
+    fn load_from<const W: usize>(
+        &self,
+        m: &BitMotion<Lanes<W>>,
+        cutting: Lanes<W>,
+        t: &Terms<W>,
+    ) -> BitLoad<Lanes<W>> {
+        let (w, v) = (m.angular_speed, m.axial_speed);
+        BitLoad {
+            axial_force: v * t.damper - t.root * (self.a3 / self.a2)
+                + (self.a1 / self.a2 - self.weight_on_bit),
+            torque: cutting * self.a4 * v * w * t.inv_s + w * self.a5 * t.inv_root,
+        }
+    }
+}
+
+/// Shared terms of the Tucker–Wang law at one bit speed w (per lane).
+struct Terms<const W: usize> {
+    /// w².
+    w2: Lanes<W>,
+    /// 1/(w² + ε²) = Z²/w².
+    inv_s: Lanes<W>,
+    /// √(w² + ε²) = w/Z.
+    root: Lanes<W>,
+    /// 1/√(w² + ε²) = Z/w.
+    inv_root: Lanes<W>,
+    /// The axial damper 1/(a2 Z²).
+    damper: Lanes<W>,
+    /// Its derivative with respect to w.
+    damper_slope: Lanes<W>,
+}
+
+impl LaneLaw for TuckerWang {
+    #[inline(always)]
+    fn load_and_jacobian_lanes<const W: usize>(
+        &self,
+        m: &BitMotion<Lanes<W>>,
+        cutting: Lanes<W>,
+    ) -> (BitLoad<Lanes<W>>, BitLoadJacobian<Lanes<W>>) {
+        let (w, v) = (m.angular_speed, m.axial_speed);
+        let e2 = self.epsilon * self.epsilon;
+        let t = self.terms(w);
+        let load = self.load_from(m, cutting, &t);
+        let a4 = cutting * self.a4;
+        let zero = Lanes::splat(0.0);
+        let jac = BitLoadJacobian {
+            force_axial_speed: t.damper,
+            force_angular_speed: v * t.damper_slope - w * (self.a3 / self.a2) * t.inv_root,
+            force_angle: zero,
+            torque_axial_speed: a4 * w * t.inv_s,
+            torque_angular_speed: a4 * v * (Lanes::splat(e2) - t.w2) * t.inv_s * t.inv_s
+                + t.inv_s * t.inv_root * (self.a5 * e2),
+            torque_angle: zero,
+        };
+        (load, jac)
     }
 }
 
@@ -96,41 +172,47 @@ impl BitRockLaw for TuckerWang {
 
     #[inline]
     fn load(&self, m: &BitMotion, cutting_factor: f64) -> BitLoad {
-        let (w, v) = (m.angular_speed, m.axial_speed);
-        let s = w * w + self.epsilon * self.epsilon;
-        let root = s.sqrt();
-        let (c, _) = self.damper(w);
+        let motion = one_lane(m);
+        let l = self.load_from(
+            &motion,
+            cutting_factor.into(),
+            &self.terms(motion.angular_speed),
+        );
         BitLoad {
-            axial_force: v * c - self.a3 * root / self.a2 + self.a1 / self.a2 - self.weight_on_bit,
-            torque: cutting_factor * self.a4 * v * w / s + self.a5 * w / root,
+            axial_force: l.axial_force.get(),
+            torque: l.torque.get(),
         }
     }
 
     #[inline]
     fn load_and_jacobian(&self, m: &BitMotion, cutting_factor: f64) -> (BitLoad, BitLoadJacobian) {
-        let (w, v) = (m.angular_speed, m.axial_speed);
-        let e2 = self.epsilon * self.epsilon;
-        let s = w * w + e2;
-        let root = s.sqrt();
-        let (c, dc) = self.damper(w);
-        let a4 = cutting_factor * self.a4;
-        let load = BitLoad {
-            axial_force: v * c - self.a3 * root / self.a2 + self.a1 / self.a2 - self.weight_on_bit,
-            torque: a4 * v * w / s + self.a5 * w / root,
-        };
-        let jac = BitLoadJacobian {
-            force_axial_speed: c,
-            force_angular_speed: v * dc - self.a3 * w / (self.a2 * root),
-            force_angle: 0.0,
-            torque_axial_speed: a4 * w / s,
-            torque_angular_speed: a4 * v * (e2 - w * w) / (s * s) + self.a5 * e2 / (s * root),
-            torque_angle: 0.0,
-        };
-        (load, jac)
+        let (l, j) = self.load_and_jacobian_lanes(&one_lane(m), cutting_factor.into());
+        (
+            BitLoad {
+                axial_force: l.axial_force.get(),
+                torque: l.torque.get(),
+            },
+            BitLoadJacobian {
+                force_axial_speed: j.force_axial_speed.get(),
+                force_angular_speed: j.force_angular_speed.get(),
+                force_angle: j.force_angle.get(),
+                torque_axial_speed: j.torque_axial_speed.get(),
+                torque_angular_speed: j.torque_angular_speed.get(),
+                torque_angle: j.torque_angle.get(),
+            },
+        )
     }
 
     fn nominal_weight_on_bit(&self) -> f64 {
         self.weight_on_bit
+    }
+}
+
+fn one_lane(m: &BitMotion) -> BitMotion<Lanes<1>> {
+    BitMotion {
+        axial_speed: m.axial_speed.into(),
+        angular_speed: m.angular_speed.into(),
+        angle: m.angle.into(),
     }
 }
 

@@ -1,0 +1,524 @@
+//! Fixed-width lanes of `f64`: the arithmetic of L independent Monte Carlo samples advanced in
+//! lock-step, written so the compiler turns it into SIMD instructions.
+//!
+//! Every operation acts on each lane separately, and only with IEEE-754 operations that are
+//! correctly rounded (+, −, ×, ÷, √, comparisons, selections, exact bit manipulation). Rust never
+//! fuses a multiply and an add on its own, so lane l of an L-wide computation is bit for bit the
+//! scalar computation on lane l's inputs, whatever L is and whichever instruction set runs it.
+//! That is what lets the ensemble group samples into batches of any width without changing a
+//! single number (STYLE example 4).
+//!
+//! The elementary functions here ([`Lanes::ln`], [`Lanes::exp`], [`Lanes::sin_cos_turns`],
+//! [`Lanes::one_minus_exp_neg_over`]) are evaluated with polynomials and exact range
+//! reductions instead of the platform's math library, for the same reason: their results do not
+//! depend on the machine. They are accurate to a few units in the last place on the domains they
+//! document. This module must not know about drill-strings; it is arithmetic only.
+
+use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// L values of `f64`, one per sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(transparent)]
+pub struct Lanes<const L: usize>(pub [f64; L]);
+
+/// One boolean per lane.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(transparent)]
+pub struct Mask<const L: usize>(pub [bool; L]);
+
+impl<const L: usize> Mask<L> {
+    /// The same value in every lane.
+    #[inline(always)]
+    pub fn splat(value: bool) -> Mask<L> {
+        Mask([value; L])
+    }
+
+    /// Whether every lane is set.
+    #[inline(always)]
+    pub fn all(self) -> bool {
+        self.0.iter().all(|&b| b)
+    }
+
+    /// Whether any lane is set.
+    #[inline(always)]
+    pub fn any(self) -> bool {
+        self.0.iter().any(|&b| b)
+    }
+
+    /// Lane-wise `self && other`.
+    #[inline(always)]
+    pub fn and(self, other: Mask<L>) -> Mask<L> {
+        let mut out = self.0;
+        for l in 0..L {
+            out[l] &= other.0[l];
+        }
+        Mask(out)
+    }
+
+    /// Lane-wise `self && !other`.
+    #[inline(always)]
+    pub fn and_not(self, other: Mask<L>) -> Mask<L> {
+        let mut out = self.0;
+        for l in 0..L {
+            out[l] &= !other.0[l];
+        }
+        Mask(out)
+    }
+}
+
+impl<const L: usize> Default for Lanes<L> {
+    fn default() -> Lanes<L> {
+        Lanes([0.0; L])
+    }
+}
+
+impl<const L: usize> Lanes<L> {
+    /// The same value in every lane.
+    #[inline(always)]
+    pub fn splat(value: f64) -> Lanes<L> {
+        Lanes([value; L])
+    }
+
+    /// Applies `f` to each lane.
+    #[inline(always)]
+    pub fn map(self, f: impl Fn(f64) -> f64) -> Lanes<L> {
+        let mut out = self.0;
+        for x in out.iter_mut() {
+            *x = f(*x);
+        }
+        Lanes(out)
+    }
+
+    /// Combines two lane sets lane by lane.
+    #[inline(always)]
+    pub fn zip(self, other: Lanes<L>, f: impl Fn(f64, f64) -> f64) -> Lanes<L> {
+        let mut out = self.0;
+        for (x, &y) in out.iter_mut().zip(&other.0) {
+            *x = f(*x, y);
+        }
+        Lanes(out)
+    }
+
+    /// Lane-wise `if mask { self } else { other }`.
+    #[inline(always)]
+    pub fn select(mask: Mask<L>, yes: Lanes<L>, no: Lanes<L>) -> Lanes<L> {
+        let mut out = no.0;
+        for l in 0..L {
+            if mask.0[l] {
+                out[l] = yes.0[l];
+            }
+        }
+        Lanes(out)
+    }
+
+    /// Lane-wise comparison `self < other`.
+    #[inline(always)]
+    pub fn lt(self, other: Lanes<L>) -> Mask<L> {
+        self.compare(other, |a, b| a < b)
+    }
+
+    /// Lane-wise comparison `self <= other`.
+    #[inline(always)]
+    pub fn le(self, other: Lanes<L>) -> Mask<L> {
+        self.compare(other, |a, b| a <= b)
+    }
+
+    /// Lane-wise comparison `self == other`.
+    #[inline(always)]
+    pub fn compare_eq(self, other: Lanes<L>) -> Mask<L> {
+        self.compare(other, |a, b| a == b)
+    }
+
+    /// Lanes whose value is finite.
+    #[inline(always)]
+    pub fn is_finite(self) -> Mask<L> {
+        self.compare(self, |a, _| a.is_finite())
+    }
+
+    #[inline(always)]
+    fn compare(self, other: Lanes<L>, f: impl Fn(f64, f64) -> bool) -> Mask<L> {
+        let mut out = [false; L];
+        for l in 0..L {
+            out[l] = f(self.0[l], other.0[l]);
+        }
+        Mask(out)
+    }
+
+    /// Lane-wise √ (correctly rounded).
+    #[inline(always)]
+    pub fn sqrt(self) -> Lanes<L> {
+        self.map(f64::sqrt)
+    }
+
+    /// Lane-wise |x|.
+    #[inline(always)]
+    pub fn abs(self) -> Lanes<L> {
+        self.map(f64::abs)
+    }
+
+    /// Lane-wise minimum (the non-NaN operand if one is NaN).
+    #[inline(always)]
+    pub fn min(self, other: Lanes<L>) -> Lanes<L> {
+        self.zip(other, f64::min)
+    }
+
+    /// Lane-wise maximum (the non-NaN operand if one is NaN).
+    #[inline(always)]
+    pub fn max(self, other: Lanes<L>) -> Lanes<L> {
+        self.zip(other, f64::max)
+    }
+
+    /// Natural logarithm of positive normal numbers (all uniforms of [`crate::rng`] are).
+    ///
+    /// x = 2ᵉ m with m ∈ [√½, √2), ln m = 2 artanh s with s = (m − 1)/(m + 1), |s| < 0.172,
+    /// summed to s²¹ (truncation < 10⁻¹⁷), and e ln 2 added in two parts (Cody–Waite).
+    #[inline(always)]
+    pub fn ln(self) -> Lanes<L> {
+        self.map(|x| {
+            let bits = x.to_bits();
+            let exponent = ((bits >> 52) & 0x7ff) as i64 - 1023;
+            let mantissa = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+            let high = mantissa > std::f64::consts::SQRT_2;
+            let m = if high { mantissa * 0.5 } else { mantissa };
+            let e = (exponent + i64::from(high)) as f64;
+            let s = (m - 1.0) / (m + 1.0);
+            let s2 = s * s;
+            let series = horner(s2, &ATANH_SERIES);
+            let ln_m = 2.0 * s + 2.0 * s * s2 * series;
+            e * LN2_HI + (ln_m + e * LN2_LO)
+        })
+    }
+
+    /// eˣ for −708 ≤ x ≤ 709 (0 below −708, +∞ above 709).
+    ///
+    /// x = k ln 2 + r with k = round(x / ln 2) and |r| ≤ ½ ln 2 (Cody–Waite), eʳ by its Taylor
+    /// series to r¹³ (truncation < 10⁻¹⁷), then scaled by 2ᵏ exactly.
+    #[inline(always)]
+    pub fn exp(self) -> Lanes<L> {
+        self.map(|x| {
+            let clamped = x.clamp(-708.0, 709.0);
+            let k = round_half_even(clamped * std::f64::consts::LOG2_E);
+            let r = (clamped - k * LN2_HI) - k * LN2_LO;
+            let poly = horner(r, &EXP_SERIES);
+            // k ∈ [−1022, 1023]: 2ᵏ is a normal number built from its exponent bits; for
+            // k = 1023 the product may overflow to +∞, as eˣ does.
+            let scale = f64::from_bits(((k as i64 + 1023) as u64) << 52);
+            let value = poly * scale;
+            if x < -708.0 {
+                0.0
+            } else if x > 709.0 {
+                f64::INFINITY
+            } else {
+                value
+            }
+        })
+    }
+
+    /// (1 − e⁻ˣ)/x, continuous at x = 0 where it is 1: the variance factor of an exact
+    /// Ornstein–Uhlenbeck transition. Taylor series to x¹⁶ for |x| < ½ (where the direct form
+    /// cancels), the direct form through [`Self::exp`] elsewhere.
+    #[inline(always)]
+    pub fn one_minus_exp_neg_over(self) -> Lanes<L> {
+        let series = (-self).map(|y| horner(y, &ONE_MINUS_EXP_SERIES));
+        let small = self.abs().lt(Lanes::splat(0.5));
+        if small.all() {
+            // The common case of short steps, and the same per-lane result as the select below.
+            return series;
+        }
+        let direct = (Lanes::splat(1.0) - (-self).exp()) / self;
+        Lanes::select(small, series, direct)
+    }
+
+    /// (sin 2πu, cos 2πu) for u ∈ [0, 1], u a multiple of 2⁻⁵⁵ (the uniforms of
+    /// [`crate::rng`]).
+    ///
+    /// The reduction is exact: k = round(4u) and r = u − k/4 ∈ [−⅛, ⅛] need no rounding for such
+    /// u, then x = 2πr ∈ [−π/4, π/4] gets sin and cos by their Taylor series (to x¹⁷ and x¹⁶,
+    /// truncation < 10⁻¹⁶), rotated by the quadrant k.
+    #[inline(always)]
+    pub fn sin_cos_turns(self) -> (Lanes<L>, Lanes<L>) {
+        let mut sin = [0.0; L];
+        let mut cos = [0.0; L];
+        for l in 0..L {
+            let u = self.0[l];
+            let k = round_half_even(4.0 * u);
+            let x = std::f64::consts::TAU * (u - 0.25 * k);
+            let x2 = x * x;
+            let s = x + x * x2 * horner(x2, &SIN_SERIES);
+            let c = 1.0 + x2 * horner(x2, &COS_SERIES);
+            // Quadrants 0..3 give (s, c), (c, −s), (−s, −c), (−c, s); k = 4 is quadrant 0.
+            let quadrant = (k as i64) & 3;
+            let (a, b) = if quadrant & 1 == 1 { (c, s) } else { (s, c) };
+            sin[l] = if quadrant & 2 == 2 { -a } else { a };
+            cos[l] = if quadrant == 1 || quadrant == 2 {
+                -b
+            } else {
+                b
+            };
+        }
+        (Lanes(sin), Lanes(cos))
+    }
+}
+
+/// ln 2 split for Cody–Waite reduction (fdlibm's constants): `LN2_HI` has 32 significant bits,
+/// so k·`LN2_HI` is exact for |k| < 2²⁰, and `LN2_HI + LN2_LO` is ln 2 to 2⁻⁸⁵.
+const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+
+/// 2⁵² + 2⁵¹: adding and subtracting it rounds a double of magnitude < 2⁵¹ to an integer,
+/// ties to even, with plain additions.
+const ROUNDING_SHIFT: f64 = 6_755_399_441_055_744.0;
+
+#[inline(always)]
+fn round_half_even(x: f64) -> f64 {
+    (x + ROUNDING_SHIFT) - ROUNDING_SHIFT
+}
+
+/// Σ cₖ xᵏ by Horner's rule, c₀ first.
+#[inline(always)]
+fn horner<const N: usize>(x: f64, coefficients: &[f64; N]) -> f64 {
+    coefficients.iter().rev().fold(0.0, |acc, &c| acc * x + c)
+}
+
+/// artanh(s) = s + s³ Σₖ s²ᵏ/(2k + 3): the coefficients 1/(2k + 3), k = 0..9.
+const ATANH_SERIES: [f64; 10] = [
+    1.0 / 3.0,
+    1.0 / 5.0,
+    1.0 / 7.0,
+    1.0 / 9.0,
+    1.0 / 11.0,
+    1.0 / 13.0,
+    1.0 / 15.0,
+    1.0 / 17.0,
+    1.0 / 19.0,
+    1.0 / 21.0,
+];
+
+/// eʳ = Σ rᵏ/k!, k = 0..13.
+const EXP_SERIES: [f64; 14] = [
+    1.0,
+    1.0,
+    1.0 / 2.0,
+    1.0 / 6.0,
+    1.0 / 24.0,
+    1.0 / 120.0,
+    1.0 / 720.0,
+    1.0 / 5040.0,
+    1.0 / 40320.0,
+    1.0 / 362_880.0,
+    1.0 / 3_628_800.0,
+    1.0 / 39_916_800.0,
+    1.0 / 479_001_600.0,
+    1.0 / 6_227_020_800.0,
+];
+
+/// (1 − e⁻ˣ)/x = Σ (−x)ᵏ/(k + 1)!, k = 0..16.
+const ONE_MINUS_EXP_SERIES: [f64; 17] = [
+    1.0,
+    1.0 / 2.0,
+    1.0 / 6.0,
+    1.0 / 24.0,
+    1.0 / 120.0,
+    1.0 / 720.0,
+    1.0 / 5040.0,
+    1.0 / 40320.0,
+    1.0 / 362_880.0,
+    1.0 / 3_628_800.0,
+    1.0 / 39_916_800.0,
+    1.0 / 479_001_600.0,
+    1.0 / 6_227_020_800.0,
+    1.0 / 87_178_291_200.0,
+    1.0 / 1_307_674_368_000.0,
+    1.0 / 20_922_789_888_000.0,
+    1.0 / 355_687_428_096_000.0,
+];
+
+/// sin x = x + x³ Σₖ (−1)ᵏ⁺¹ x²ᵏ/(2k + 3)!, k = 0..7.
+const SIN_SERIES: [f64; 8] = [
+    -1.0 / 6.0,
+    1.0 / 120.0,
+    -1.0 / 5040.0,
+    1.0 / 362_880.0,
+    -1.0 / 39_916_800.0,
+    1.0 / 6_227_020_800.0,
+    -1.0 / 1_307_674_368_000.0,
+    1.0 / 355_687_428_096_000.0,
+];
+
+/// cos x = 1 + x² Σₖ (−1)ᵏ⁺¹ x²ᵏ/(2k + 2)!, k = 0..7.
+const COS_SERIES: [f64; 8] = [
+    -1.0 / 2.0,
+    1.0 / 24.0,
+    -1.0 / 720.0,
+    1.0 / 40320.0,
+    -1.0 / 3_628_800.0,
+    1.0 / 479_001_600.0,
+    -1.0 / 87_178_291_200.0,
+    1.0 / 20_922_789_888_000.0,
+];
+
+macro_rules! lane_operator {
+    ($trait:ident, $method:ident, $assign_trait:ident, $assign:ident, $op:tt) => {
+        impl<const L: usize> $trait for Lanes<L> {
+            type Output = Lanes<L>;
+            #[inline(always)]
+            fn $method(self, rhs: Lanes<L>) -> Lanes<L> {
+                self.zip(rhs, |a, b| a $op b)
+            }
+        }
+        impl<const L: usize> $trait<f64> for Lanes<L> {
+            type Output = Lanes<L>;
+            #[inline(always)]
+            fn $method(self, rhs: f64) -> Lanes<L> {
+                self.map(|x| x $op rhs)
+            }
+        }
+        impl<const L: usize> $trait<Lanes<L>> for f64 {
+            type Output = Lanes<L>;
+            #[inline(always)]
+            fn $method(self, rhs: Lanes<L>) -> Lanes<L> {
+                rhs.map(|x| self $op x)
+            }
+        }
+        impl<const L: usize> $assign_trait for Lanes<L> {
+            #[inline(always)]
+            fn $assign(&mut self, rhs: Lanes<L>) {
+                *self = *self $op rhs;
+            }
+        }
+    };
+}
+
+lane_operator!(Add, add, AddAssign, add_assign, +);
+lane_operator!(Sub, sub, SubAssign, sub_assign, -);
+lane_operator!(Mul, mul, MulAssign, mul_assign, *);
+lane_operator!(Div, div, DivAssign, div_assign, /);
+
+impl<const L: usize> Neg for Lanes<L> {
+    type Output = Lanes<L>;
+    #[inline(always)]
+    fn neg(self) -> Lanes<L> {
+        self.map(|x| -x)
+    }
+}
+
+/// Scalar access to one-lane values, for the scalar paths that share these formulas.
+impl From<f64> for Lanes<1> {
+    #[inline(always)]
+    fn from(value: f64) -> Lanes<1> {
+        Lanes([value])
+    }
+}
+
+impl Lanes<1> {
+    /// The single lane's value.
+    #[inline(always)]
+    pub fn get(self) -> f64 {
+        self.0[0]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn relative_error(a: f64, b: f64) -> f64 {
+        ((a - b) / b).abs()
+    }
+
+    /// Points spread over the domain, including the ends the callers use.
+    fn unit_grid() -> Vec<f64> {
+        let mut u: Vec<f64> = (0..=20_000).map(|k| (k as f64 + 0.5) / 20_001.0).collect();
+        u.extend([
+            2f64.powi(-54),
+            1.0 - 2f64.powi(-53),
+            0.5,
+            0.25,
+            0.125,
+            0.875,
+        ]);
+        u
+    }
+
+    #[test]
+    fn ln_matches_the_math_library_to_a_few_ulp() {
+        let mut worst = 0.0f64;
+        for u in unit_grid().into_iter().chain([1.0, 2.0, 1e10, 1e-300]) {
+            let ours = Lanes::<1>::from(u).ln().get();
+            let reference = u.ln();
+            let err = if reference == 0.0 {
+                ours.abs()
+            } else {
+                relative_error(ours, reference)
+            };
+            worst = worst.max(err);
+        }
+        assert!(worst < 4.0 * f64::EPSILON, "worst relative error {worst:e}");
+        // Exactly 0 at 1 and exactly −ln 2 ⋅ k at powers of two up to rounding of ln 2.
+        assert_eq!(Lanes::<1>::from(1.0).ln().get(), 0.0);
+    }
+
+    #[test]
+    fn ln2_split_adds_up_to_ln2() {
+        assert_eq!(LN2_HI + LN2_LO, std::f64::consts::LN_2);
+        // The low 21 mantissa bits are zero: 32 significant bits.
+        assert_eq!(LN2_HI.to_bits() & 0x1f_ffff, 0);
+    }
+
+    #[test]
+    fn exp_matches_the_math_library_to_a_few_ulp() {
+        let mut worst = 0.0f64;
+        for k in -6989..=6989 {
+            let x = k as f64 * 0.1013;
+            let err = relative_error(Lanes::<1>::from(x).exp().get(), x.exp());
+            worst = worst.max(err);
+        }
+        assert!(worst < 4.0 * f64::EPSILON, "worst relative error {worst:e}");
+        assert_eq!(Lanes::<1>::from(0.0).exp().get(), 1.0);
+        assert_eq!(Lanes::<1>::from(-800.0).exp().get(), 0.0);
+        assert_eq!(Lanes::<1>::from(800.0).exp().get(), f64::INFINITY);
+    }
+
+    #[test]
+    fn variance_factor_is_smooth_across_the_series_switch() {
+        for &x in &[0.0, 1e-200, 1e-9, 1e-3, 0.1, 0.4999, 0.5, 0.7, 3.0, 50.0] {
+            let ours = Lanes::<1>::from(x).one_minus_exp_neg_over().get();
+            let reference = if x == 0.0 { 1.0 } else { -(-x).exp_m1() / x };
+            assert!(
+                relative_error(ours, reference) < 4.0 * f64::EPSILON,
+                "x = {x}: {ours} vs {reference}"
+            );
+        }
+    }
+
+    #[test]
+    fn sin_cos_of_turns_match_the_math_library() {
+        let mut worst = 0.0f64;
+        for u in unit_grid() {
+            let (s, c) = Lanes::<1>::from(u).sin_cos_turns();
+            let (rs, rc) = (std::f64::consts::TAU * u).sin_cos();
+            worst = worst.max((s.get() - rs).abs()).max((c.get() - rc).abs());
+            assert!((s.get() * s.get() + c.get() * c.get() - 1.0).abs() < 4.0 * f64::EPSILON);
+        }
+        // Absolute error: 2πu itself carries a rounding error of ~2π·2⁻⁵³.
+        assert!(worst < 8.0 * f64::EPSILON, "worst absolute error {worst:e}");
+    }
+
+    #[test]
+    fn every_lane_computes_what_one_lane_computes() {
+        let inputs: [f64; 8] = [1e-9, 0.01, 0.3, 0.49, 0.51, 0.75, 0.999, 0.123_456];
+        let wide = Lanes(inputs);
+        let (ws, wc) = wide.sin_cos_turns();
+        for (l, &x) in inputs.iter().enumerate() {
+            let one = Lanes::<1>::from(x);
+            assert_eq!(wide.ln().0[l], one.ln().get());
+            assert_eq!(wide.exp().0[l], one.exp().get());
+            assert_eq!(
+                wide.one_minus_exp_neg_over().0[l],
+                one.one_minus_exp_neg_over().get()
+            );
+            let (s, c) = one.sin_cos_turns();
+            assert_eq!((ws.0[l], wc.0[l]), (s.get(), c.get()));
+        }
+    }
+}

@@ -1,0 +1,325 @@
+//! The stochastic drill-string of Chapter 4: the reduced model of Eq (4.30) with the random
+//! cutting coefficient A4(t) = a4m (h + H(t))² (Eqs 4.2, 4.12, 4.23), and the time-stepping
+//! schemes that integrate it.
+//!
+//! The state is X = [η, η̇, H]: the decoupled modal coordinates of the reduced model
+//! ([`Decoupled`]) and the process H. Three schemes are offered as values that declare their
+//! properties ([`SchemeChoice::info`]):
+//!
+//! - `exponential-implicit` (default): the linear modal part is integrated exactly over each
+//!   step (with the affine top-drive forcing exact too), the bit forces are held at their
+//!   end-of-step value and solved implicitly (a 3-unknown Newton iteration on the bit motion),
+//!   and H advances by its exact Gaussian transition with the bit speed frozen at the start of
+//!   the step (Itô). The 1/(a2 Z²) axial damper that makes explicit schemes unstable when the
+//!   bit nearly sticks (SPEC §2) is therefore treated implicitly: the scheme is unconditionally
+//!   stable for it.
+//! - `modified-heun`: the dissertation's Eq (D.3) on the whole state;
+//! - `euler-maruyama`: Eq (B.81) on the whole state.
+
+mod exponential;
+
+pub use exponential::{ExponentialLanes, LaneState};
+
+use crate::bit_rock::{BitLoad, BitMotion, BitRockLaw};
+use crate::lanes::Lanes;
+use crate::modal::Decoupled;
+use crate::process::Process;
+use crate::sde::{
+    EulerMaruyama, Interpretation, ModifiedHeun, NoiseKind, NoiseKinds, Scheme, SchemeInfo,
+    SdeProblem, StageWorkspace,
+};
+
+/// The reduced drill-string with a stochastic cutting coefficient, as an Itô SDE
+/// dX = f(t, X) dt + g(t, X) dW for the generic schemes.
+#[derive(Debug, Clone, Copy)]
+pub struct StochasticDrillString<'a, L: BitRockLaw + ?Sized, P: Process + ?Sized> {
+    /// The decoupled reduced model.
+    pub model: &'a Decoupled,
+    /// The bit–rock law; its cutting coefficient is scaled by A4(t)/a4.
+    pub law: &'a L,
+    /// The process H.
+    pub process: &'a P,
+    /// a4m divided by the law's own cutting coefficient (1 when a4 = a4m).
+    pub cutting_ratio: f64,
+    /// The offset h of Eq (4.2), `process.h()`.
+    pub offset: f64,
+    /// Top speed Ω, rad/s.
+    pub top_speed: f64,
+}
+
+impl<L: BitRockLaw + ?Sized, P: Process + ?Sized> StochasticDrillString<'_, L, P> {
+    /// Number of modes n; the state has 2n + 1 entries.
+    pub fn modes(&self) -> usize {
+        self.model.len()
+    }
+
+    /// The factor multiplying the law's cutting coefficient: A4/a4 = (a4m/a4)(h + H)².
+    #[inline]
+    pub fn cutting_factor(&self, h_value: f64) -> f64 {
+        let s = self.offset + h_value;
+        self.cutting_ratio * s * s
+    }
+
+    /// Bit motion from modal displacements and velocities.
+    #[inline]
+    pub fn motion(&self, eta: &[f64], eta_dot: &[f64]) -> BitMotion {
+        BitMotion {
+            axial_speed: dot(&self.model.bit_axial, eta_dot),
+            angular_speed: dot(&self.model.bit_torsion, eta_dot),
+            angle: dot(&self.model.bit_torsion, eta),
+        }
+    }
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+impl<L: BitRockLaw + ?Sized, P: Process + ?Sized> SdeProblem for StochasticDrillString<'_, L, P> {
+    fn dim(&self) -> usize {
+        2 * self.modes() + 1
+    }
+
+    fn drift_inplace(&self, t: f64, x: &[f64], out: &mut [f64]) {
+        let n = self.modes();
+        let (eta, rest) = x.split_at(n);
+        let (eta_dot, h) = rest.split_at(n);
+        let motion = self.motion(eta, eta_dot);
+        let load = self.law.load(&motion, self.cutting_factor(h[0]));
+        let m = self.model;
+        let om = self.top_speed;
+        out[..n].copy_from_slice(eta_dot);
+        for i in 0..n {
+            out[n + i] = -m.damping[i] * eta_dot[i]
+                - m.stiffness[i] * eta[i]
+                - m.top_damping[i] * om
+                - m.top_stiffness[i] * om * t
+                - load.axial_force * m.bit_axial[i]
+                - load.torque * m.bit_torsion[i];
+        }
+        out[2 * n] = self.process.drift(h[0], motion.angular_speed);
+    }
+
+    fn diffusion_inplace(&self, _t: f64, x: &[f64], out: &mut [f64]) {
+        let n = self.modes();
+        out.fill(0.0);
+        let w = dot(&self.model.bit_torsion, &x[n..2 * n]);
+        out[2 * n] = self.process.diffusion(x[2 * n], w);
+    }
+
+    fn interpretation(&self) -> Interpretation {
+        Interpretation::Ito
+    }
+
+    fn noise_kind(&self) -> NoiseKind {
+        // H's diffusion never depends on H, but for the coupled process it depends on the bit
+        // speed, which is part of the state.
+        if self.process.coefficients(0.0).intensity == self.process.coefficients(1.0).intensity {
+            NoiseKind::Additive
+        } else {
+            NoiseKind::Multiplicative
+        }
+    }
+}
+
+/// The SDE scheme of a Monte Carlo run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SchemeChoice {
+    /// Exact linear modal part, implicit bit forces, exact H transition (default).
+    ExponentialImplicit,
+    /// The dissertation's modified Heun, Eq (D.3).
+    ModifiedHeun,
+    /// Euler–Maruyama, Eq (B.81).
+    EulerMaruyama,
+}
+
+pub use crate::config::SCHEME_NAMES;
+
+impl SchemeChoice {
+    /// Parses a scheme name.
+    pub fn from_name(name: &str) -> Option<SchemeChoice> {
+        match name {
+            "exponential-implicit" => Some(SchemeChoice::ExponentialImplicit),
+            "modified-heun" => Some(SchemeChoice::ModifiedHeun),
+            "euler-maruyama" => Some(SchemeChoice::EulerMaruyama),
+            _ => None,
+        }
+    }
+
+    /// What the scheme converges to and how fast.
+    pub fn info(self) -> SchemeInfo {
+        match self {
+            SchemeChoice::ExponentialImplicit => SchemeInfo {
+                name: SCHEME_NAMES[0],
+                interpretation: Interpretation::Ito,
+                strong_order: 0.5,
+                strong_order_additive: 1.0,
+                weak_order: 1.0,
+                noise: NoiseKinds::ALL,
+                description: "exponential integrator for the linear modal part (exact, with the \
+                    top-drive forcing), bit forces implicit at the end of the step (Newton on the \
+                    bit motion), exact Gaussian transition of H with the bit speed frozen at the \
+                    start of the step; stable for the stiff 1/(a2 Z²) axial damper",
+            },
+            SchemeChoice::ModifiedHeun => ModifiedHeun.info(),
+            SchemeChoice::EulerMaruyama => EulerMaruyama.info(),
+        }
+    }
+}
+
+/// One sample's evolving state: the SDE state X = [η, η̇, H] and the last bit load.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampleState {
+    /// Time, s.
+    pub time: f64,
+    /// [η, η̇, H].
+    pub x: Vec<f64>,
+    /// The bit motion at `time`.
+    pub motion: BitMotion,
+    /// The bit load at `time` (needed as the predictor of the implicit solve and for output).
+    pub load: BitLoad,
+}
+
+/// Why a step failed: the sample is recorded as failed with this reason.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum StepFailure {
+    /// A state component became non-finite or the bit speed exceeded [`MAX_BIT_SPEED`].
+    #[error("the state diverged (bit speed {bit_speed} rad/s)")]
+    Diverged {
+        /// The bit speed when it was detected, rad/s.
+        bit_speed: f64,
+    },
+    /// The implicit bit solve did not converge.
+    #[error("the implicit bit-force solve did not converge")]
+    NoConvergence,
+}
+
+/// A bit spinning faster than this (rad/s, ≈ 10⁴ RPM) has left physics: the sample diverged.
+pub const MAX_BIT_SPEED: f64 = 1e3;
+
+/// What the ensemble reads off W samples after a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LaneObservation<const W: usize> {
+    /// Bit speed θ̇_bit, rad/s.
+    pub bit_speed: Lanes<W>,
+    /// Bit axial speed u̇_bit, m/s.
+    pub bit_axial_speed: Lanes<W>,
+    /// Torque on bit, N m.
+    pub torque_on_bit: Lanes<W>,
+    /// The process value H.
+    pub process_value: Lanes<W>,
+}
+
+/// W samples advanced together by one scheme, each lane driven by its own normal per step.
+///
+/// A lane that fails is reported once, by the step that finds the failure, and is never
+/// advanced again in a way that could touch another lane: lanes do not interact.
+pub trait Lockstep<const W: usize> {
+    /// Time of the current state, s.
+    fn time(&self) -> f64;
+
+    /// Advances every live lane one step; `xi` holds the lanes' standard normals. Returns the
+    /// lanes that failed in this step, with the reason.
+    fn step(&mut self, xi: Lanes<W>) -> [Option<StepFailure>; W];
+
+    /// The current bit motion, bit load and H of every lane.
+    fn observe(&self) -> LaneObservation<W>;
+}
+
+/// The explicit schemes, which advance the whole state and run one sample at a time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExplicitScheme {
+    /// Eq (B.81).
+    EulerMaruyama,
+    /// Eq (D.3).
+    ModifiedHeun,
+}
+
+/// One sample under an explicit scheme, as a one-lane [`Lockstep`].
+#[derive(Debug, Clone)]
+pub struct ExplicitSample<'a, L: BitRockLaw + ?Sized, P: Process + ?Sized> {
+    sys: StochasticDrillString<'a, L, P>,
+    scheme: ExplicitScheme,
+    dt: f64,
+    state: SampleState,
+    workspace: StageWorkspace,
+}
+
+impl<'a, L: BitRockLaw + ?Sized, P: Process + ?Sized> ExplicitSample<'a, L, P> {
+    /// Starts `scheme` with steps of `dt` seconds from `state`.
+    pub fn new(
+        sys: StochasticDrillString<'a, L, P>,
+        scheme: ExplicitScheme,
+        dt: f64,
+        state: SampleState,
+    ) -> ExplicitSample<'a, L, P> {
+        ExplicitSample {
+            workspace: ModifiedHeun.workspace(sys.dim()),
+            sys,
+            scheme,
+            dt,
+            state,
+        }
+    }
+}
+
+impl<L: BitRockLaw + ?Sized, P: Process + ?Sized> Lockstep<1> for ExplicitSample<'_, L, P> {
+    fn time(&self) -> f64 {
+        self.state.time
+    }
+
+    fn step(&mut self, xi: Lanes<1>) -> [Option<StepFailure>; 1] {
+        let (sys, state, dt, xi) = (&self.sys, &mut self.state, self.dt, xi.get());
+        match self.scheme {
+            ExplicitScheme::ModifiedHeun => {
+                explicit_step(&ModifiedHeun, sys, state, dt, xi, &mut self.workspace)
+            }
+            ExplicitScheme::EulerMaruyama => {
+                explicit_step(&EulerMaruyama, sys, state, dt, xi, &mut self.workspace)
+            }
+        }
+        let w = state.motion.angular_speed;
+        let within = w.abs() <= MAX_BIT_SPEED;
+        [(!within || !state.x.iter().all(|v| v.is_finite()))
+            .then_some(StepFailure::Diverged { bit_speed: w })]
+    }
+
+    fn observe(&self) -> LaneObservation<1> {
+        let state = &self.state;
+        LaneObservation {
+            bit_speed: state.motion.angular_speed.into(),
+            bit_axial_speed: state.motion.axial_speed.into(),
+            torque_on_bit: state.load.torque.into(),
+            process_value: state.x[2 * self.sys.modes()].into(),
+        }
+    }
+}
+
+/// One step of a generic explicit scheme on the whole state, then the bit motion and load.
+fn explicit_step<S, L, P>(
+    scheme: &S,
+    sys: &StochasticDrillString<'_, L, P>,
+    state: &mut SampleState,
+    dt: f64,
+    xi: f64,
+    workspace: &mut StageWorkspace,
+) where
+    S: Scheme<Workspace = StageWorkspace>,
+    L: BitRockLaw + ?Sized,
+    P: Process + ?Sized,
+{
+    scheme.step_inplace(sys, state.time, &mut state.x, dt, dt.sqrt() * xi, workspace);
+    state.time += dt;
+    (state.motion, state.load) = load_of(sys, &state.x);
+}
+
+/// The bit motion and load at state x.
+pub fn load_of<L: BitRockLaw + ?Sized, P: Process + ?Sized>(
+    sys: &StochasticDrillString<'_, L, P>,
+    x: &[f64],
+) -> (BitMotion, BitLoad) {
+    let n = sys.modes();
+    let motion = sys.motion(&x[..n], &x[n..2 * n]);
+    (motion, sys.law.load(&motion, sys.cutting_factor(x[2 * n])))
+}
