@@ -13,7 +13,9 @@
 use crate::bit_rock::{BitRockLaw, LaneLaw, TuckerWang, law_from_settings};
 use crate::config::{BitRockSettings, Case, ProcessSettings};
 use crate::integrate::{IntegrationError, Span, integrate};
-use crate::lanes::{Lanes, Mask};
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::avx512::F64x16;
+use crate::lanes::{Lanes, Mask, Vector};
 use crate::modal::Decoupled;
 use crate::process::{CoupledProcess, OrnsteinUhlenbeck, Process, ProcessError, presimulate};
 use crate::rng::{LaneNoise, NoiseStream};
@@ -370,7 +372,10 @@ impl MonteCarlo {
             InstructionSet::Avx2 => unsafe {
                 self.run_exponential_avx2(law, process, indices, run)
             },
-            InstructionSet::Portable => self.run_exponential_lanes(law, process, indices, run),
+            InstructionSet::Portable => self
+                .run_exponential_lanes::<_, _, BATCH_LANES, Lanes<BATCH_LANES>>(
+                    law, process, indices, run,
+                ),
         }
     }
 
@@ -387,7 +392,7 @@ impl MonteCarlo {
         Law: BitRockLaw + LaneLaw + ?Sized,
         P: Process,
     {
-        self.run_exponential_lanes(law, process, indices, run)
+        self.run_exponential_lanes::<_, _, BATCH_LANES, F64x16>(law, process, indices, run)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -403,11 +408,13 @@ impl MonteCarlo {
         Law: BitRockLaw + LaneLaw + ?Sized,
         P: Process,
     {
-        self.run_exponential_lanes(law, process, indices, run)
+        self.run_exponential_lanes::<_, _, BATCH_LANES, Lanes<BATCH_LANES>>(
+            law, process, indices, run,
+        )
     }
 
     #[inline(always)]
-    fn run_exponential_lanes<Law, P, const W: usize>(
+    fn run_exponential_lanes<Law, P, const W: usize, V: Vector<W>>(
         &self,
         law: &Law,
         process: &P,
@@ -420,8 +427,13 @@ impl MonteCarlo {
     {
         let sys = self.system_with(law, process);
         let h0 = indices.map(|i| self.initial_process_value(process, i));
-        let lanes =
-            ExponentialLanes::new(sys, run.dt, self.start_time, &self.start_state, Lanes(h0));
+        let lanes = ExponentialLanes::<W, V, _, _>::new(
+            sys,
+            run.dt,
+            self.start_time,
+            &self.start_state,
+            Lanes(h0),
+        );
         self.run_lockstep(lanes, indices, h0, run)
     }
 

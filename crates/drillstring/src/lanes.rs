@@ -66,6 +66,136 @@ impl<const L: usize> Mask<L> {
     }
 }
 
+/// The operations the lock-step kernel needs from a lane mask.
+pub trait LaneMask: Copy + std::fmt::Debug {
+    /// The same value in every lane.
+    fn splat(value: bool) -> Self;
+    /// Lane-wise `self && other`.
+    fn and(self, other: Self) -> Self;
+    /// Lane-wise `self && !other`.
+    fn and_not(self, other: Self) -> Self;
+    /// Whether any lane is set.
+    fn any(self) -> bool;
+    /// Whether lane `lane` is set.
+    fn test(self, lane: usize) -> bool;
+    /// Unsets lane `lane`.
+    fn clear(&mut self, lane: usize);
+}
+
+impl<const L: usize> LaneMask for Mask<L> {
+    #[inline(always)]
+    fn splat(value: bool) -> Self {
+        Mask::splat(value)
+    }
+    #[inline(always)]
+    fn and(self, other: Self) -> Self {
+        Mask::and(self, other)
+    }
+    #[inline(always)]
+    fn and_not(self, other: Self) -> Self {
+        Mask::and_not(self, other)
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        Mask::any(self)
+    }
+    #[inline(always)]
+    fn test(self, lane: usize) -> bool {
+        self.0[lane]
+    }
+    #[inline(always)]
+    fn clear(&mut self, lane: usize) {
+        self.0[lane] = false;
+    }
+}
+
+/// W lanes of `f64` as the lock-step kernel uses them: [`Lanes`] on any machine, or a type
+/// built on one instruction set's vector registers. Every implementation must compute lane l
+/// exactly as [`Lanes`] does (the same IEEE-754 operation per lane), so that the choice never
+/// changes a number; the ensemble's tests compare them.
+pub trait Vector<const W: usize>:
+    Copy
+    + std::fmt::Debug
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + Add<f64, Output = Self>
+    + Sub<f64, Output = Self>
+    + Mul<f64, Output = Self>
+    + Div<f64, Output = Self>
+    + AddAssign
+    + SubAssign
+{
+    /// The lane mask type.
+    type Mask: LaneMask;
+    /// The same value in every lane.
+    fn splat(value: f64) -> Self;
+    /// From portable lanes.
+    fn from_lanes(lanes: Lanes<W>) -> Self;
+    /// To portable lanes.
+    fn to_lanes(self) -> Lanes<W>;
+    /// Lane-wise √.
+    fn sqrt(self) -> Self;
+    /// Lane-wise |x|.
+    fn abs(self) -> Self;
+    /// Lane-wise `self < other`.
+    fn lt(self, other: Self) -> Self::Mask;
+    /// Lane-wise `self <= other`.
+    fn le(self, other: Self) -> Self::Mask;
+    /// Lane-wise `self == other`.
+    fn equals(self, other: Self) -> Self::Mask;
+    /// Lanes whose value is finite.
+    fn is_finite(self) -> Self::Mask;
+    /// Lane-wise `if mask { yes } else { no }`.
+    fn select(mask: Self::Mask, yes: Self, no: Self) -> Self;
+}
+
+impl<const L: usize> Vector<L> for Lanes<L> {
+    type Mask = Mask<L>;
+    #[inline(always)]
+    fn splat(value: f64) -> Self {
+        Lanes::splat(value)
+    }
+    #[inline(always)]
+    fn from_lanes(lanes: Lanes<L>) -> Self {
+        lanes
+    }
+    #[inline(always)]
+    fn to_lanes(self) -> Lanes<L> {
+        self
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Lanes::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        Lanes::abs(self)
+    }
+    #[inline(always)]
+    fn lt(self, other: Self) -> Mask<L> {
+        Lanes::lt(self, other)
+    }
+    #[inline(always)]
+    fn le(self, other: Self) -> Mask<L> {
+        Lanes::le(self, other)
+    }
+    #[inline(always)]
+    fn equals(self, other: Self) -> Mask<L> {
+        self.compare_eq(other)
+    }
+    #[inline(always)]
+    fn is_finite(self) -> Mask<L> {
+        Lanes::is_finite(self)
+    }
+    #[inline(always)]
+    fn select(mask: Mask<L>, yes: Self, no: Self) -> Self {
+        Lanes::select(mask, yes, no)
+    }
+}
+
 impl<const L: usize> Default for Lanes<L> {
     fn default() -> Lanes<L> {
         Lanes([0.0; L])
@@ -415,6 +545,185 @@ impl Lanes<1> {
     #[inline(always)]
     pub fn get(self) -> f64 {
         self.0[0]
+    }
+}
+
+/// 16 lanes in two AVX-512 registers, for the lock-step kernel on CPUs that have AVX-512.
+///
+/// Every operation is the AVX-512 instruction for the same IEEE-754 operation [`Lanes`] does per
+/// lane (negation flips the sign bit, |x| clears it, comparisons are ordered and quiet), so
+/// results are identical to the portable path.
+///
+/// Soundness: values of [`F64x16`] execute AVX-512 F/DQ instructions when created and used. The
+/// type is crate-private and only used by code the ensemble runs after checking at run time that
+/// the CPU has AVX-512 F, DQ, VL and BW (its `InstructionSet::Avx512`); that check is what makes
+/// the `unsafe` intrinsic calls here sound.
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx512 {
+    use super::{LaneMask, Lanes, Vector};
+    use std::arch::x86_64::*;
+    use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
+
+    /// 16 `f64` lanes: lanes 0–7 in the first register, 8–15 in the second.
+    #[derive(Debug, Clone, Copy)]
+    pub(crate) struct F64x16(__m512d, __m512d);
+
+    /// One bit per lane.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub(crate) struct Mask16(u16);
+
+    impl LaneMask for Mask16 {
+        #[inline(always)]
+        fn splat(value: bool) -> Self {
+            Mask16(if value { u16::MAX } else { 0 })
+        }
+        #[inline(always)]
+        fn and(self, other: Self) -> Self {
+            Mask16(self.0 & other.0)
+        }
+        #[inline(always)]
+        fn and_not(self, other: Self) -> Self {
+            Mask16(self.0 & !other.0)
+        }
+        #[inline(always)]
+        fn any(self) -> bool {
+            self.0 != 0
+        }
+        #[inline(always)]
+        fn test(self, lane: usize) -> bool {
+            self.0 & (1 << lane) != 0
+        }
+        #[inline(always)]
+        fn clear(&mut self, lane: usize) {
+            self.0 &= !(1 << lane);
+        }
+    }
+
+    macro_rules! binary {
+        ($trait:ident, $method:ident, $intrinsic:ident) => {
+            impl $trait for F64x16 {
+                type Output = F64x16;
+                #[inline(always)]
+                fn $method(self, rhs: F64x16) -> F64x16 {
+                    // SAFETY: see the module documentation.
+                    unsafe { F64x16($intrinsic(self.0, rhs.0), $intrinsic(self.1, rhs.1)) }
+                }
+            }
+            impl $trait<f64> for F64x16 {
+                type Output = F64x16;
+                #[inline(always)]
+                fn $method(self, rhs: f64) -> F64x16 {
+                    self.$method(F64x16::splat(rhs))
+                }
+            }
+        };
+    }
+
+    binary!(Add, add, _mm512_add_pd);
+    binary!(Sub, sub, _mm512_sub_pd);
+    binary!(Mul, mul, _mm512_mul_pd);
+    binary!(Div, div, _mm512_div_pd);
+
+    impl AddAssign for F64x16 {
+        #[inline(always)]
+        fn add_assign(&mut self, rhs: F64x16) {
+            *self = *self + rhs;
+        }
+    }
+
+    impl SubAssign for F64x16 {
+        #[inline(always)]
+        fn sub_assign(&mut self, rhs: F64x16) {
+            *self = *self - rhs;
+        }
+    }
+
+    impl Neg for F64x16 {
+        type Output = F64x16;
+        #[inline(always)]
+        fn neg(self) -> F64x16 {
+            // SAFETY: see the module documentation.
+            unsafe {
+                let sign = _mm512_set1_pd(-0.0);
+                F64x16(_mm512_xor_pd(self.0, sign), _mm512_xor_pd(self.1, sign))
+            }
+        }
+    }
+
+    impl F64x16 {
+        #[inline(always)]
+        fn compare<const PREDICATE: i32>(self, other: F64x16) -> Mask16 {
+            // SAFETY: see the module documentation.
+            unsafe {
+                let low = _mm512_cmp_pd_mask::<PREDICATE>(self.0, other.0);
+                let high = _mm512_cmp_pd_mask::<PREDICATE>(self.1, other.1);
+                Mask16(u16::from(low) | (u16::from(high) << 8))
+            }
+        }
+    }
+
+    impl Vector<16> for F64x16 {
+        type Mask = Mask16;
+        #[inline(always)]
+        fn splat(value: f64) -> Self {
+            // SAFETY: see the module documentation.
+            unsafe { F64x16(_mm512_set1_pd(value), _mm512_set1_pd(value)) }
+        }
+        #[inline(always)]
+        fn from_lanes(lanes: Lanes<16>) -> Self {
+            let p = lanes.0.as_ptr();
+            // SAFETY: see the module documentation; `p` points at 16 initialized f64 and the
+            // loads are unaligned loads of 8 each.
+            unsafe { F64x16(_mm512_loadu_pd(p), _mm512_loadu_pd(p.add(8))) }
+        }
+        #[inline(always)]
+        fn to_lanes(self) -> Lanes<16> {
+            let mut out = [0.0; 16];
+            let p = out.as_mut_ptr();
+            // SAFETY: see the module documentation; `p` points at 16 writable f64.
+            unsafe {
+                _mm512_storeu_pd(p, self.0);
+                _mm512_storeu_pd(p.add(8), self.1);
+            }
+            Lanes(out)
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            // SAFETY: see the module documentation.
+            unsafe { F64x16(_mm512_sqrt_pd(self.0), _mm512_sqrt_pd(self.1)) }
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            // SAFETY: see the module documentation.
+            unsafe { F64x16(_mm512_abs_pd(self.0), _mm512_abs_pd(self.1)) }
+        }
+        #[inline(always)]
+        fn lt(self, other: Self) -> Mask16 {
+            self.compare::<_CMP_LT_OQ>(other)
+        }
+        #[inline(always)]
+        fn le(self, other: Self) -> Mask16 {
+            self.compare::<_CMP_LE_OQ>(other)
+        }
+        #[inline(always)]
+        fn equals(self, other: Self) -> Mask16 {
+            self.compare::<_CMP_EQ_OQ>(other)
+        }
+        #[inline(always)]
+        fn is_finite(self) -> Mask16 {
+            // |x| < ∞ is false for ±∞ and (ordered comparison) for NaN: f64::is_finite.
+            self.abs().lt(F64x16::splat(f64::INFINITY))
+        }
+        #[inline(always)]
+        fn select(mask: Mask16, yes: Self, no: Self) -> Self {
+            // SAFETY: see the module documentation.
+            unsafe {
+                F64x16(
+                    _mm512_mask_blend_pd(mask.0 as u8, no.0, yes.0),
+                    _mm512_mask_blend_pd((mask.0 >> 8) as u8, no.1, yes.1),
+                )
+            }
+        }
     }
 }
 

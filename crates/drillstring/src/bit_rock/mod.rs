@@ -14,7 +14,7 @@ pub use rig_1dof::Rig1Dof;
 pub use tucker_wang::TuckerWang;
 
 use crate::config::BitRockSettings;
-use crate::lanes::Lanes;
+use crate::lanes::{Lanes, Vector};
 
 /// The bit's motion, SI units; `T` is `f64`, or [`Lanes`] for samples advanced in lock-step.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -72,23 +72,31 @@ impl<const W: usize> BitMotion<Lanes<W>> {
 /// lanes directly; any other law is evaluated lane by lane through its [`BitRockLaw`] methods.
 pub trait LaneLaw {
     /// Load and Jacobian per lane, as [`BitRockLaw::load_and_jacobian`].
-    fn load_and_jacobian_lanes<const W: usize>(
+    fn load_and_jacobian_lanes<const W: usize, V: Vector<W>>(
         &self,
-        motion: &BitMotion<Lanes<W>>,
-        cutting_factor: Lanes<W>,
-    ) -> (BitLoad<Lanes<W>>, BitLoadJacobian<Lanes<W>>);
+        motion: &BitMotion<V>,
+        cutting_factor: V,
+    ) -> (BitLoad<V>, BitLoadJacobian<V>);
 }
 
 impl LaneLaw for dyn BitRockLaw + '_ {
     #[inline(always)]
-    fn load_and_jacobian_lanes<const W: usize>(
+    fn load_and_jacobian_lanes<const W: usize, V: Vector<W>>(
         &self,
-        motion: &BitMotion<Lanes<W>>,
-        cutting_factor: Lanes<W>,
-    ) -> (BitLoad<Lanes<W>>, BitLoadJacobian<Lanes<W>>) {
+        motion: &BitMotion<V>,
+        cutting_factor: V,
+    ) -> (BitLoad<V>, BitLoadJacobian<V>) {
+        let motion = BitMotion {
+            axial_speed: motion.axial_speed.to_lanes(),
+            angular_speed: motion.angular_speed.to_lanes(),
+            angle: motion.angle.to_lanes(),
+        };
+        let cutting_factor = cutting_factor.to_lanes();
         let each: [(BitLoad, BitLoadJacobian); W] =
             std::array::from_fn(|l| self.load_and_jacobian(&motion.lane(l), cutting_factor.0[l]));
-        let lanes = |f: fn(&(BitLoad, BitLoadJacobian)) -> f64| Lanes(each.each_ref().map(f));
+        let lanes = |f: fn(&(BitLoad, BitLoadJacobian)) -> f64| {
+            V::from_lanes(Lanes(each.each_ref().map(f)))
+        };
         (
             BitLoad {
                 axial_force: lanes(|e| e.0.axial_force),

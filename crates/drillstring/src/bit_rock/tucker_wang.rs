@@ -2,7 +2,7 @@
 
 use super::{BitLoad, BitLoadJacobian, BitMotion, BitRockLaw, LaneLaw};
 use crate::config::BitRockSettings;
-use crate::lanes::Lanes;
+use crate::lanes::{Lanes, Vector};
 
 /// Tucker & Wang (1999), regularized as in the dissertation, Eqs (3.32)–(3.34):
 ///
@@ -79,19 +79,19 @@ impl TuckerWang {
     /// The pieces of Eqs (3.33)–(3.34) shared by the load and its Jacobian, with two divisions
     /// per lane: 1/s for s = w² + ε² and 1/w² (floored at [`Self::MIN_SPEED`]²).
     #[inline(always)]
-    fn terms<const W: usize>(&self, w: Lanes<W>) -> Terms<W> {
+    fn terms<const W: usize, V: Vector<W>>(&self, w: V) -> Terms<V> {
         let e2 = self.epsilon * self.epsilon;
         let floor = Self::MIN_SPEED * Self::MIN_SPEED;
         let inv_a2 = 1.0 / self.a2;
         let w2 = w * w;
         let s = w2 + e2;
-        let inv_s = Lanes::splat(1.0) / s;
+        let inv_s = V::splat(1.0) / s;
         let root = s.sqrt();
-        let above = Lanes::splat(floor).lt(w2);
-        let inv_w2 = Lanes::splat(1.0) / Lanes::select(above, w2, Lanes::splat(floor));
+        let above = V::splat(floor).lt(w2);
+        let inv_w2 = V::splat(1.0) / V::select(above, w2, V::splat(floor));
         // d/dw of (w² + ε²)/(a2 w²) is −2ε²/(a2 w³), with 1/w = w·(1/w²); below the floor the
         // denominator is constant and the derivative is 2w/(a2·floor).
-        let slope = Lanes::select(
+        let slope = V::select(
             above,
             inv_w2 * (-2.0 * e2 * inv_a2) * (w * inv_w2),
             w * (2.0 * inv_a2 / floor),
@@ -108,12 +108,12 @@ impl TuckerWang {
 
     /// f_bit and t_bit of Eqs (3.33)–(3.34) on each lane, given the shared terms.
     #[inline(always)]
-    fn load_from<const W: usize>(
+    fn load_from<const W: usize, V: Vector<W>>(
         &self,
-        m: &BitMotion<Lanes<W>>,
-        cutting: Lanes<W>,
-        t: &Terms<W>,
-    ) -> BitLoad<Lanes<W>> {
+        m: &BitMotion<V>,
+        cutting: V,
+        t: &Terms<V>,
+    ) -> BitLoad<V> {
         let (w, v) = (m.angular_speed, m.axial_speed);
         BitLoad {
             axial_force: v * t.damper - t.root * (self.a3 / self.a2)
@@ -124,40 +124,40 @@ impl TuckerWang {
 }
 
 /// Shared terms of the Tucker–Wang law at one bit speed w (per lane).
-struct Terms<const W: usize> {
+struct Terms<V> {
     /// w².
-    w2: Lanes<W>,
+    w2: V,
     /// 1/(w² + ε²) = Z²/w².
-    inv_s: Lanes<W>,
+    inv_s: V,
     /// √(w² + ε²) = w/Z.
-    root: Lanes<W>,
+    root: V,
     /// 1/√(w² + ε²) = Z/w.
-    inv_root: Lanes<W>,
+    inv_root: V,
     /// The axial damper 1/(a2 Z²).
-    damper: Lanes<W>,
+    damper: V,
     /// Its derivative with respect to w.
-    damper_slope: Lanes<W>,
+    damper_slope: V,
 }
 
 impl LaneLaw for TuckerWang {
     #[inline(always)]
-    fn load_and_jacobian_lanes<const W: usize>(
+    fn load_and_jacobian_lanes<const W: usize, V: Vector<W>>(
         &self,
-        m: &BitMotion<Lanes<W>>,
-        cutting: Lanes<W>,
-    ) -> (BitLoad<Lanes<W>>, BitLoadJacobian<Lanes<W>>) {
+        m: &BitMotion<V>,
+        cutting: V,
+    ) -> (BitLoad<V>, BitLoadJacobian<V>) {
         let (w, v) = (m.angular_speed, m.axial_speed);
         let e2 = self.epsilon * self.epsilon;
         let t = self.terms(w);
         let load = self.load_from(m, cutting, &t);
         let a4 = cutting * self.a4;
-        let zero = Lanes::splat(0.0);
+        let zero = V::splat(0.0);
         let jac = BitLoadJacobian {
             force_axial_speed: t.damper,
             force_angular_speed: v * t.damper_slope - w * (self.a3 / self.a2) * t.inv_root,
             force_angle: zero,
             torque_axial_speed: a4 * w * t.inv_s,
-            torque_angular_speed: a4 * v * (Lanes::splat(e2) - t.w2) * t.inv_s * t.inv_s
+            torque_angular_speed: a4 * v * (V::splat(e2) - t.w2) * t.inv_s * t.inv_s
                 + t.inv_s * t.inv_root * (self.a5 * e2),
             torque_angle: zero,
         };
@@ -176,7 +176,7 @@ impl BitRockLaw for TuckerWang {
         let l = self.load_from(
             &motion,
             cutting_factor.into(),
-            &self.terms(motion.angular_speed),
+            &self.terms::<1, Lanes<1>>(motion.angular_speed),
         );
         BitLoad {
             axial_force: l.axial_force.get(),

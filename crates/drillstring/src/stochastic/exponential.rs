@@ -10,14 +10,14 @@
 //! The stiff 1/(a2 Z²) axial damper of Tucker–Wang (SPEC §2) is inside F and therefore implicit:
 //! the scheme has no stability limit from it.
 //!
-//! Every sample is a lane of [`Lanes`]: the arithmetic is lane-wise only, and each lane's Newton
+//! Every sample is a lane of a [`Vector`]: the arithmetic is lane-wise only, and each lane's Newton
 //! iteration stops when that lane has converged (later iterations are masked off), so lane l
 //! computes exactly what a one-lane run of the same sample computes. The batch width changes the
 //! speed, never the numbers.
 
 use super::{LaneObservation, Lockstep, MAX_BIT_SPEED, StepFailure, StochasticDrillString};
 use crate::bit_rock::{BitLoad, BitLoadJacobian, BitMotion, BitRockLaw, LaneLaw};
-use crate::lanes::{Lanes, Mask};
+use crate::lanes::{LaneMask, Lanes, Vector};
 use crate::modal::Decoupled;
 use crate::process::{Process, transition_factors};
 
@@ -100,21 +100,21 @@ impl ExponentialCoefficients {
 /// One sample's state in every lane: modal coordinates, H, and the bit motion and load at the
 /// current time (the load is the Newton predictor of the next step).
 #[derive(Debug, Clone)]
-pub struct LaneState<const W: usize> {
+pub struct LaneState<const W: usize, V: Vector<W>> {
     /// Time, s (shared: the lanes step together).
     pub time: f64,
-    /// Modal displacements η, one [`Lanes`] per mode.
-    pub eta: Vec<Lanes<W>>,
+    /// Modal displacements η, one vector of lanes per mode.
+    pub eta: Vec<V>,
     /// Modal velocities η̇.
-    pub eta_dot: Vec<Lanes<W>>,
+    pub eta_dot: Vec<V>,
     /// The process H.
-    pub h: Lanes<W>,
+    pub h: V,
     /// Bit motion.
-    pub motion: BitMotion<Lanes<W>>,
+    pub motion: BitMotion<V>,
     /// Bit load.
-    pub load: BitLoad<Lanes<W>>,
+    pub load: BitLoad<V>,
     /// Lanes still running.
-    pub alive: Mask<W>,
+    pub alive: V::Mask,
 }
 
 /// W samples under the exponential-implicit scheme.
@@ -122,17 +122,19 @@ pub struct LaneState<const W: usize> {
 pub struct ExponentialLanes<
     'a,
     const W: usize,
+    V: Vector<W>,
     L: BitRockLaw + LaneLaw + ?Sized,
     P: Process + ?Sized,
 > {
     sys: StochasticDrillString<'a, L, P>,
     coefficients: ExponentialCoefficients,
     dt: f64,
-    state: LaneState<W>,
+    state: LaneState<W, V>,
 }
 
-impl<'a, const W: usize, L, P> ExponentialLanes<'a, W, L, P>
+impl<'a, const W: usize, V, L, P> ExponentialLanes<'a, W, V, L, P>
 where
+    V: Vector<W>,
     L: BitRockLaw + LaneLaw + ?Sized,
     P: Process + ?Sized,
 {
@@ -144,7 +146,7 @@ where
         time: f64,
         start: &[f64],
         process_value: Lanes<W>,
-    ) -> ExponentialLanes<'a, W, L, P> {
+    ) -> ExponentialLanes<'a, W, V, L, P> {
         let mut coefficients = ExponentialCoefficients::new(sys.model, dt, sys.top_speed);
         let (slow, fast) = (sys.process.coefficients(0.0), sys.process.coefficients(1.0));
         if slow == fast {
@@ -152,8 +154,9 @@ where
             coefficients.process_transition = Some((decay.get(), slow.intensity * spread.get()));
         }
         let n = sys.modes();
-        let eta: Vec<Lanes<W>> = start[..n].iter().map(|&v| Lanes::splat(v)).collect();
-        let eta_dot: Vec<Lanes<W>> = start[n..2 * n].iter().map(|&v| Lanes::splat(v)).collect();
+        let eta: Vec<V> = start[..n].iter().map(|&v| V::splat(v)).collect();
+        let eta_dot: Vec<V> = start[n..2 * n].iter().map(|&v| V::splat(v)).collect();
+        let process_value = V::from_lanes(process_value);
         let motion = BitMotion {
             axial_speed: project(&sys.model.bit_axial, &eta_dot),
             angular_speed: project(&sys.model.bit_torsion, &eta_dot),
@@ -173,37 +176,38 @@ where
                 h: process_value,
                 motion,
                 load,
-                alive: Mask::splat(true),
+                alive: V::Mask::splat(true),
             },
         }
     }
 
     /// The lanes' state.
-    pub fn state(&self) -> &LaneState<W> {
+    pub fn state(&self) -> &LaneState<W, V> {
         &self.state
     }
 }
 
 /// Σᵢ bᵢ xᵢ lane by lane.
 #[inline(always)]
-fn project<const W: usize>(b: &[f64], x: &[Lanes<W>]) -> Lanes<W> {
+fn project<const W: usize, V: Vector<W>>(b: &[f64], x: &[V]) -> V {
     b.iter()
         .zip(x)
-        .fold(Lanes::splat(0.0), |acc, (&bi, &xi)| acc + xi * bi)
+        .fold(V::splat(0.0), |acc, (&bi, &xi)| acc + xi * bi)
 }
 
 /// A4/a4 = (a4m/a4)(h + H)² lane by lane, as [`StochasticDrillString::cutting_factor`].
 #[inline(always)]
-fn cutting_factor<L: BitRockLaw + ?Sized, P: Process + ?Sized, const W: usize>(
+fn cutting_factor<L: BitRockLaw + ?Sized, P: Process + ?Sized, const W: usize, V: Vector<W>>(
     sys: &StochasticDrillString<'_, L, P>,
-    h: Lanes<W>,
-) -> Lanes<W> {
+    h: V,
+) -> V {
     let s = h + sys.offset;
     s * sys.cutting_ratio * s
 }
 
-impl<const W: usize, L, P> Lockstep<W> for ExponentialLanes<'_, W, L, P>
+impl<const W: usize, V, L, P> Lockstep<W> for ExponentialLanes<'_, W, V, L, P>
 where
+    V: Vector<W>,
     L: BitRockLaw + LaneLaw + ?Sized,
     P: Process + ?Sized,
 {
@@ -213,6 +217,7 @@ where
 
     #[inline(always)]
     fn step(&mut self, xi: Lanes<W>) -> [Option<StepFailure>; W] {
+        let xi = V::from_lanes(xi);
         let (sys, c, dt) = (&self.sys, &self.coefficients, self.dt);
         let state = &mut self.state;
         let model = sys.model;
@@ -223,7 +228,7 @@ where
         state.h = match c.process_transition {
             Some((decay, scale)) => state.h * decay + xi * scale,
             None => {
-                let w0 = state.motion.angular_speed;
+                let w0 = state.motion.angular_speed.to_lanes();
                 let mut rate = [0.0; W];
                 let mut intensity = [0.0; W];
                 for l in 0..W {
@@ -231,13 +236,14 @@ where
                     (rate[l], intensity[l]) = (k.rate, k.intensity);
                 }
                 let (decay, spread) = transition_factors(Lanes(rate), dt);
-                state.h * decay + Lanes(intensity) * spread * xi
+                state.h * V::from_lanes(decay)
+                    + V::from_lanes(Lanes(intensity)) * V::from_lanes(spread) * xi
             }
         };
         let cutting = cutting_factor(sys, state.h);
 
         // Free response (no bit load) with the exact top-drive forcing.
-        let mut free = [Lanes::splat(0.0); 3];
+        let mut free = [V::splat(0.0); 3];
         for i in 0..n {
             let (p, f) = (&c.phi[i], &c.forcing[i]);
             let (eta, eta_dot) = (state.eta[i], state.eta_dot[i]);
@@ -245,10 +251,6 @@ where
             let v = eta * p[2] + eta_dot * p[3] + (f[2] + f[3] * t0);
             state.eta[i] = e;
             state.eta_dot[i] = v;
-            // Through memory (`black_box` is the identity): kept in registers, LLVM splits these
-            // accumulators into scalars per lane; this way the whole loop runs on vector
-            // instructions (measured: twice as fast). The numbers are the same either way.
-            let free = std::hint::black_box(&mut free);
             free[0] += v * model.bit_axial[i];
             free[1] += v * model.bit_torsion[i];
             free[2] += e * model.bit_torsion[i];
@@ -256,7 +258,7 @@ where
 
         // Solve s = free − G·F(s) for the end-of-step bit motion s = (u̇, w, θ), per lane.
         let g = &c.g;
-        let apply = |f: &BitLoad<Lanes<W>>| -> [Lanes<W>; 3] {
+        let apply = |f: &BitLoad<V>| -> [V; 3] {
             let row = |a: usize| f.axial_force * g[a][0] + f.torque * g[a][1];
             [row(0), row(1), row(2)]
         };
@@ -292,13 +294,13 @@ where
             ];
             let (delta, solvable) = solve3(&jac, &r);
             for l in 0..W {
-                if active.0[l] && !solvable.0[l] {
+                if active.test(l) && !solvable.test(l) {
                     failures[l] = Some(StepFailure::NoConvergence);
                 }
             }
             active = active.and(solvable);
             for k in 0..3 {
-                s[k] = Lanes::select(active, s[k] - delta[k], s[k]);
+                s[k] = V::select(active, s[k] - delta[k], s[k]);
             }
             // Converged once the correction is below tolerance. The load is then linearized over
             // that last correction, F(s − δ) ≈ F(s) − ∂F/∂s δ, which makes (s, F) satisfy the
@@ -308,28 +310,24 @@ where
             let converged = (0..3).fold(active, |m, k| {
                 m.and(delta[k].abs().le(scale[k] * NEWTON_TOLERANCE))
             });
-            let dot3 =
-                |row: &[Lanes<W>; 3]| row[0] * delta[0] + row[1] * delta[1] + row[2] * delta[2];
-            load.axial_force =
-                Lanes::select(converged, l.axial_force - dot3(&df[0]), load.axial_force);
-            load.torque = Lanes::select(converged, l.torque - dot3(&df[1]), load.torque);
+            let dot3 = |row: &[V; 3]| row[0] * delta[0] + row[1] * delta[1] + row[2] * delta[2];
+            load.axial_force = V::select(converged, l.axial_force - dot3(&df[0]), load.axial_force);
+            load.torque = V::select(converged, l.torque - dot3(&df[1]), load.torque);
             active = active.and_not(converged);
             if !active.any() {
                 break;
             }
         }
         for l in 0..W {
-            if active.0[l] {
+            if active.test(l) {
                 failures[l] = Some(StepFailure::NoConvergence);
             }
         }
 
         for i in 0..n {
             let gi = -load.axial_force * model.bit_axial[i] - load.torque * model.bit_torsion[i];
-            // As above: without it LLVM vectorizes this loop across modes, with gathers.
-            let (e, v) = std::hint::black_box((&mut state.eta[i], &mut state.eta_dot[i]));
-            *e += gi * c.gamma_hold[i][0];
-            *v += gi * c.gamma_hold[i][1];
+            state.eta[i] += gi * c.gamma_hold[i][0];
+            state.eta_dot[i] += gi * c.gamma_hold[i][1];
         }
         state.time = t0 + dt;
         state.motion = BitMotion {
@@ -342,15 +340,15 @@ where
             .is_finite()
             .and(s[2].is_finite())
             .and(state.h.is_finite())
-            .and(s[1].abs().le(Lanes::splat(MAX_BIT_SPEED)));
+            .and(s[1].abs().le(V::splat(MAX_BIT_SPEED)));
         for l in 0..W {
-            if state.alive.0[l] && failures[l].is_none() && !finite.0[l] {
+            if state.alive.test(l) && failures[l].is_none() && !finite.test(l) {
                 failures[l] = Some(StepFailure::Diverged {
-                    bit_speed: s[1].0[l],
+                    bit_speed: s[1].to_lanes().0[l],
                 });
             }
             if failures[l].is_some() {
-                state.alive.0[l] = false;
+                state.alive.clear(l);
             }
         }
         failures
@@ -359,17 +357,17 @@ where
     fn observe(&self) -> LaneObservation<W> {
         let state = &self.state;
         LaneObservation {
-            bit_speed: state.motion.angular_speed,
-            bit_axial_speed: state.motion.axial_speed,
-            torque_on_bit: state.load.torque,
-            process_value: state.h,
+            bit_speed: state.motion.angular_speed.to_lanes(),
+            bit_axial_speed: state.motion.axial_speed.to_lanes(),
+            torque_on_bit: state.load.torque.to_lanes(),
+            process_value: state.h.to_lanes(),
         }
     }
 }
 
 /// ∂F/∂s as rows [[f_u, f_w, f_θ], [t_u, t_w, t_θ]].
 #[inline(always)]
-fn jacobian_rows<const W: usize>(j: &BitLoadJacobian<Lanes<W>>) -> [[Lanes<W>; 3]; 2] {
+fn jacobian_rows<V: Copy>(j: &BitLoadJacobian<V>) -> [[V; 3]; 2] {
     [
         [j.force_axial_speed, j.force_angular_speed, j.force_angle],
         [j.torque_axial_speed, j.torque_angular_speed, j.torque_angle],
@@ -392,13 +390,13 @@ pub const NEWTON_TOLERANCE: f64 = 1e-4;
 /// Solves a 3×3 system per lane by Cramer's rule (the Newton matrix I + G ∂F/∂s is far from
 /// singular); the mask says where the determinant is non-zero and finite.
 #[inline(always)]
-fn solve3<const W: usize>(a: &[[Lanes<W>; 3]; 3], b: &[Lanes<W>; 3]) -> ([Lanes<W>; 3], Mask<W>) {
+fn solve3<const W: usize, V: Vector<W>>(a: &[[V; 3]; 3], b: &[V; 3]) -> ([V; 3], V::Mask) {
     let c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1];
     let c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2];
     let c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0];
     let det = a[0][0] * c00 + a[0][1] * c01 + a[0][2] * c02;
-    let solvable = det.is_finite().and_not(det.compare_eq(Lanes::splat(0.0)));
-    let inv = Lanes::splat(1.0) / det;
+    let solvable = det.is_finite().and_not(det.equals(V::splat(0.0)));
+    let inv = V::splat(1.0) / det;
     let x0 = (b[0] * c00
         + a[0][1] * (b[2] * a[1][2] - b[1] * a[2][2])
         + a[0][2] * (b[1] * a[2][1] - b[2] * a[1][1]))

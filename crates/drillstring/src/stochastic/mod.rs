@@ -12,9 +12,12 @@
 //!   and H advances by its exact Gaussian transition with the bit speed frozen at the start of
 //!   the step (Itô). The 1/(a2 Z²) axial damper that makes explicit schemes unstable when the
 //!   bit nearly sticks (SPEC §2) is therefore treated implicitly: the scheme is unconditionally
-//!   stable for it.
+//!   stable for it. It advances many samples in lock-step, one per vector lane
+//!   ([`ExponentialLanes`]), with the same numbers as one sample alone.
 //! - `modified-heun`: the dissertation's Eq (D.3) on the whole state;
 //! - `euler-maruyama`: Eq (B.81) on the whole state.
+//!
+//! Both kinds are driven through one interface, [`Lockstep`], by the ensemble runner.
 
 mod exponential;
 
