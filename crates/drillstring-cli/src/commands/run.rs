@@ -18,12 +18,9 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
-/// Samples per ensemble by default. Four ensembles of 64 samples × 265 s at Δ = 5·10⁻⁴ s are
-/// 1.4·10⁸ sample-steps: about 30 s at the 5·10⁶ sample-steps/s of two idle cores, which leaves
-/// room in the 60 s budget of the default run for the rest of the study. A fixed count (rather
-/// than one fitted to the machine's speed) keeps the default report the same on every machine.
-pub const DEFAULT_SAMPLES: u64 = 64;
-/// The dissertation's sample count per ensemble (§4.3.2).
+/// The dissertation's sample count per ensemble (§4.3.2), also the default: the four ensembles
+/// of 1000 samples × 265 s at Δ = 5·10⁻⁴ s are 2.1·10⁹ sample-steps, about 30 s at the
+/// 7–9·10⁷ sample-steps/s of two AVX-512 cores, and the whole default run took 41 s.
 pub const DISSERTATION_SAMPLES: u64 = 1000;
 /// Samples per ensemble with `--quick`: enough for an envelope and an ECDF to draw.
 const QUICK_SAMPLES: u64 = 4;
@@ -105,7 +102,7 @@ impl Plan {
         let (samples, samples_from) = match (args.samples, args.quick) {
             (Some(n), _) => (n, "--samples"),
             (None, true) => (QUICK_SAMPLES, "--quick"),
-            (None, false) => (DEFAULT_SAMPLES, "default"),
+            (None, false) => (DISSERTATION_SAMPLES, "default"),
         };
         let map = if args.quick {
             ("60:80:3", "80,110")
