@@ -184,7 +184,7 @@ impl<const L: usize> Vector<L> for Lanes<L> {
     }
     #[inline(always)]
     fn equals(self, other: Self) -> Mask<L> {
-        self.compare_eq(other)
+        self.compare(other, |a, b| a == b)
     }
     #[inline(always)]
     fn is_finite(self) -> Mask<L> {
@@ -251,12 +251,6 @@ impl<const L: usize> Lanes<L> {
     #[inline(always)]
     pub fn le(self, other: Lanes<L>) -> Mask<L> {
         self.compare(other, |a, b| a <= b)
-    }
-
-    /// Lane-wise comparison `self == other`.
-    #[inline(always)]
-    pub fn compare_eq(self, other: Lanes<L>) -> Mask<L> {
-        self.compare(other, |a, b| a == b)
     }
 
     /// Lanes whose value is finite.

@@ -100,21 +100,21 @@ impl ExponentialCoefficients {
 /// One sample's state in every lane: modal coordinates, H, and the bit motion and load at the
 /// current time (the load is the Newton predictor of the next step).
 #[derive(Debug, Clone)]
-pub struct LaneState<const W: usize, V: Vector<W>> {
+struct LaneState<const W: usize, V: Vector<W>> {
     /// Time, s (shared: the lanes step together).
-    pub time: f64,
+    time: f64,
     /// Modal displacements η, one vector of lanes per mode.
-    pub eta: Vec<V>,
+    eta: Vec<V>,
     /// Modal velocities η̇.
-    pub eta_dot: Vec<V>,
+    eta_dot: Vec<V>,
     /// The process H.
-    pub h: V,
+    h: V,
     /// Bit motion.
-    pub motion: BitMotion<V>,
+    motion: BitMotion<V>,
     /// Bit load.
-    pub load: BitLoad<V>,
+    load: BitLoad<V>,
     /// Lanes still running.
-    pub alive: V::Mask,
+    alive: V::Mask,
 }
 
 /// W samples under the exponential-implicit scheme.
@@ -179,11 +179,6 @@ where
                 alive: V::Mask::splat(true),
             },
         }
-    }
-
-    /// The lanes' state.
-    pub fn state(&self) -> &LaneState<W, V> {
-        &self.state
     }
 }
 

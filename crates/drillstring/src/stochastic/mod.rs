@@ -21,7 +21,7 @@
 
 mod exponential;
 
-pub use exponential::{ExponentialLanes, LaneState};
+pub use exponential::ExponentialLanes;
 
 use crate::bit_rock::{BitLoad, BitMotion, BitRockLaw};
 use crate::lanes::Lanes;
