@@ -65,7 +65,7 @@ pub enum Command {
     Verify(crate::commands::verify::VerifyArgs),
     /// Laboratory rig of Appendix A: 1-DOF/2-DOF models against measured data, calibration.
     #[command(
-        after_help = "Examples:\n  drillstring rig --model 1dof --data ../shared/data/lavi-rig-175/rig_175.csv --window 37:41 --out rig1\n  drillstring rig --model 2dof --data 175_completo_1.mat --calibrate --out rig2"
+        after_help = "Examples:\n  drillstring rig --model 1dof --data data/lavi-rig-175/175_completo_1.mat --window 37:41 --out rig1\n  drillstring rig --model 2dof --data 175_completo_1.mat --calibrate --out rig2"
     )]
     Rig(crate::commands::rig::RigArgs),
     /// Stability map: stick-slip severity over a W̄ob × Ω grid (Figs 3.32/3.33); with

@@ -169,27 +169,38 @@ mod tests {
     use drillstring::rig::RigCase;
     use std::path::PathBuf;
 
-    fn data_dir() -> Option<PathBuf> {
-        let dir =
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/lavi-rig-175");
-        if dir.is_dir() {
-            Some(dir)
-        } else {
-            println!(
-                "skipped: run 175 not found at {} (shared/ beside the repository)",
-                dir.display()
-            );
-            None
-        }
+    /// Run 175, shipped with the repository in `data/lavi-rig-175/`.
+    fn run_175() -> PathBuf {
+        let mat = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../data/lavi-rig-175/175_completo_1.mat");
+        assert!(
+            mat.is_file(),
+            "run 175 is part of the repository: {} is missing",
+            mat.display()
+        );
+        mat
     }
 
     #[test]
     fn mat_and_csv_of_run_175_import_identically() {
-        let Some(dir) = data_dir() else { return };
         let data = RigCase::default().data;
-        let mat = read(&dir.join("175_completo_1.mat"), &data).unwrap();
-        let csv = read(&dir.join("rig_175.csv"), &data).unwrap();
+        let mat = read(&run_175(), &data).unwrap();
         assert_eq!(mat.time.len(), 59_000);
+        // The same signals as a CSV with 6 significant digits, in the measured units.
+        let rpm = 30.0 / std::f64::consts::PI;
+        let mut text =
+            String::from("time_s,bit_speed_rpm,top_speed_rpm,torque_on_bit_n_m,weight_on_bit_n\n");
+        for i in 0..mat.time.len() {
+            text.push_str(&format!(
+                "{:.6e},{:.5e},{:.5e},{:.5e},{:.5e}\n",
+                mat.time[i],
+                mat.bit_speed[i] * rpm,
+                mat.top_speed[i] * rpm,
+                mat.torque_on_bit[i],
+                mat.weight_on_bit[i]
+            ));
+        }
+        let csv = read(&write("run_175.csv", &text), &data).unwrap();
         for (a, b, what) in [
             (&mat.time, &csv.time, "time"),
             (&mat.bit_speed, &csv.bit_speed, "bit speed"),
@@ -198,7 +209,6 @@ mod tests {
             (&mat.weight_on_bit, &csv.weight_on_bit, "weight on bit"),
         ] {
             assert_eq!(a.len(), b.len(), "{what}");
-            // The CSV carries 6 significant digits of the .mat's doubles.
             for (i, (x, y)) in a.iter().zip(b).enumerate() {
                 assert!(
                     (x - y).abs() <= 5e-6 * x.abs().max(1e-3),
@@ -206,7 +216,7 @@ mod tests {
                 );
             }
         }
-        // Units: RPM → rad/s.
+        // Units: RPM → rad/s; the first sample of run 175 reads 148.158 RPM.
         assert!((mat.bit_speed[0] - 148.158 * std::f64::consts::PI / 30.0).abs() < 1e-3);
     }
 

@@ -19,26 +19,23 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-/// Run 175 in shared/ beside the repository, or `None` (with a message) when it is absent.
-fn run_175_csv() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/lavi-rig-175");
-    let csv = dir.join("rig_175.csv");
-    if csv.is_file() {
-        Some(csv)
-    } else {
-        println!(
-            "skipped: run 175 not found at {} (shared/ beside the repository)",
-            dir.display()
-        );
-        None
-    }
+/// Run 175, shipped with the repository in `data/lavi-rig-175/` (see its README).
+fn run_175() -> PathBuf {
+    let mat =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/lavi-rig-175/175_completo_1.mat");
+    assert!(
+        mat.is_file(),
+        "run 175 is part of the repository: {} is missing",
+        mat.display()
+    );
+    mat
 }
 
 /// `rig --calibrate` on run 175, 37–41 s, with one Nelder–Mead start of 120 iterations from
 /// the configured parameters (the default searches three starts, ≈ 3× the time). For 2-DOF this
 /// start is the one that wins the default search, with the same fit; for 1-DOF the default ends
 /// at f = 2.673 Hz, S_ss = 118.1 % against 2.675 Hz, 118.4 % here. Returns summary.json.
-fn calibrate_run_175(model: &str, csv: &Path) -> Value {
+fn calibrate_run_175(model: &str, data: &Path) -> Value {
     let dir = scratch(&format!("accept-{model}"));
     let case = dir.join("fast.toml");
     std::fs::write(&case, "[calibration]\nstarts = 1\nmax_iterations = 120\n").unwrap();
@@ -50,7 +47,7 @@ fn calibrate_run_175(model: &str, csv: &Path) -> Value {
         "--config",
         case.to_str().unwrap(),
         "--data",
-        csv.to_str().unwrap(),
+        data.to_str().unwrap(),
         "--window",
         "37:41",
         "--calibrate",
@@ -102,8 +99,7 @@ fn assert_frequency_and_severity(model: &str, s: &Value) -> (f64, f64) {
 /// the 2-DOF model's TOB-vs-speed loop turns in the same direction as the measurement.
 #[test]
 fn two_dof_calibration_meets_the_acceptance_on_run_175() {
-    let Some(csv) = run_175_csv() else { return };
-    let s = calibrate_run_175("2dof", &csv);
+    let s = calibrate_run_175("2dof", &run_175());
     assert_frequency_and_severity("2dof", &s);
     let measured = &s["measured"]["torque_loop_direction"];
     assert_eq!(measured, "clockwise", "{s}");
@@ -113,8 +109,7 @@ fn two_dof_calibration_meets_the_acceptance_on_run_175() {
 /// The same frequency and severity acceptance for the 1-DOF model.
 #[test]
 fn one_dof_calibration_meets_the_acceptance_on_run_175() {
-    let Some(csv) = run_175_csv() else { return };
-    let s = calibrate_run_175("1dof", &csv);
+    let s = calibrate_run_175("1dof", &run_175());
     assert_frequency_and_severity("1dof", &s);
 }
 
