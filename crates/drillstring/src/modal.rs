@@ -139,22 +139,22 @@ impl ModalAnalysis {
             let m = c.mass.select_rows(&rows).select_columns(&rows);
             let k = c.stiffness.select_rows(&rows).select_columns(&rows);
             let (values, vectors) = generalized_symmetric_eigen(&k, &m);
-            // Rigid modes have ω² ≈ 0 up to round-off relative to the largest eigenvalue.
-            let scale = values.iter().fold(0.0_f64, |a, &v| a.max(v.abs()));
-            for (j, &w2) in values.iter().enumerate() {
+            // Rigid modes are counted from the boundary conditions, never guessed from the size
+            // of ω² (round-off scales with the largest eigenvalue, which a short stiff element
+            // makes huge): the torsional block has none (the top rotation is held), the axial
+            // block one — the uniform translation — unless the bit is axially locked.
+            let rigid = usize::from(kind == ModeKind::Axial && !c.bit_axially_locked);
+            if rigid == 1 {
+                let mut phi = DVector::zeros(n);
+                for &row in &rows {
+                    phi[row] = 1.0;
+                }
+                rigid_axial = Some(phi);
+            }
+            for (j, &w2) in values.iter().enumerate().skip(rigid) {
                 let mut shape = DVector::zeros(n);
                 for (r, &row) in rows.iter().enumerate() {
                     shape[row] = vectors[(r, j)];
-                }
-                if w2.abs() <= 1e-9 * scale {
-                    if kind == ModeKind::Axial {
-                        let mut phi = DVector::zeros(n);
-                        for &row in &rows {
-                            phi[row] = 1.0;
-                        }
-                        rigid_axial = Some(phi);
-                    }
-                    continue;
                 }
                 let omega = w2.sqrt();
                 let damping_ratio = (shape.transpose() * &c.damping * &shape)[0] / (2.0 * omega);
@@ -348,6 +348,87 @@ mod tests {
         assert!(modes.rigid_axial.is_some());
     }
 
+    /// A bar of one material whose elements differ in length by `ratio`: 20 elements over 1000 m,
+    /// then 10 elements each `ratio` times shorter. Returns the case and the total length.
+    fn uniform_bar_with_short_elements(ratio: f64) -> (Case, f64) {
+        let (length, coarse, fine) = (1000.0, 20, 10);
+        let short = length / coarse as f64 / ratio * fine as f64;
+        let section = |l: f64, n: usize| {
+            format!(
+                "[[string.section]]\nlength = {l}\nouter_diameter = 0.1\ninner_diameter = 0.05\n\
+                 youngs_modulus = 2.1e11\ndensity = 7850\npoisson_ratio = 0.29\nelements = {n}\n"
+            )
+        };
+        let text = format!("{}{}", section(length, coarse), section(short, fine));
+        (Case::from_toml(&text).unwrap(), length + short)
+    }
+
+    #[test]
+    fn rigid_modes_are_counted_not_guessed_for_mesh_ratios_up_to_ten_thousand() {
+        for ratio in [1.0, 1e2, 1e4] {
+            let (case, length) = uniform_bar_with_short_elements(ratio);
+            let fe = FeModel::new(&case);
+            let c = Constrained::new(&fe, false);
+            let modes = ModalAnalysis::new(&c);
+            assert!(modes.rigid_axial.is_some());
+            let el = fe.elements[0];
+            let (ct, ca) = (
+                (el.shear_modulus / el.density).sqrt(),
+                (el.youngs_modulus / el.density).sqrt(),
+            );
+            // Fixed–free torsion (2n−1)c/(4L) and free–free axial n c/(2L): the first three of
+            // each, at the accuracy of 20 coarse elements (≈ 0.6 % for the third).
+            for n in 1..=3 {
+                let torsional = modes.first_of(ModeKind::Torsional, 3)[n - 1].frequency_hz();
+                let axial = modes.first_of(ModeKind::Axial, 3)[n - 1].frequency_hz();
+                let ft = (2 * n - 1) as f64 * ct / (4.0 * length);
+                let fa = n as f64 * ca / (2.0 * length);
+                assert!(
+                    (torsional / ft - 1.0).abs() < 0.01,
+                    "ratio {ratio}: T{n} {torsional} vs {ft}"
+                );
+                assert!(
+                    (axial / fa - 1.0).abs() < 0.01,
+                    "ratio {ratio}: A{n} {axial} vs {fa}"
+                );
+            }
+            // Every mode of both blocks is there: n − 1 torsional and n − 1 axial flexible modes.
+            let nodes = fe.nodes();
+            assert_eq!(modes.flexible.len(), 2 * (nodes - 1), "ratio {ratio}");
+        }
+    }
+
+    #[test]
+    fn a_short_bit_sub_keeps_the_low_modes_of_the_default_case() {
+        // The default case with a 1 m bit sub of 16 elements below the BHA: the mesh ratio is
+        // 70 m / 0.0625 m ≈ 1100. Table 3.2's first three modes stay (0.196 T, 0.778 T, 0.779 A).
+        let mut text = String::from(DEFAULT_SECTIONS);
+        text.push_str(
+            "[[string.section]]\nname = \"bit sub\"\nlength = \"1 m\"\nouter_diameter = \"165.1 mm\"\n\
+             inner_diameter = \"57.15 mm\"\nyoungs_modulus = \"210 GPa\"\ndensity = 7850\n\
+             poisson_ratio = 0.29\nelements = 16\n",
+        );
+        let case = Case::from_toml(&text).unwrap();
+        let modes = ModalAnalysis::new(&Constrained::new(&FeModel::new(&case), false));
+        for (i, (kind, f)) in TABLE_3_2[..3].iter().enumerate() {
+            let m = &modes.flexible[i];
+            assert_eq!(m.kind, *kind, "mode {}", i + 1);
+            assert!(
+                (m.frequency_hz() - f).abs() < 0.01,
+                "mode {}: {} Hz",
+                i + 1,
+                m.frequency_hz()
+            );
+        }
+    }
+
+    /// The default case's two sections, to add a third below them.
+    const DEFAULT_SECTIONS: &str = "[[string.section]]\nlength = \"2250 m\"\nouter_diameter = \"114.3 mm\"\n\
+        inner_diameter = \"97.18 mm\"\nyoungs_modulus = \"210 GPa\"\ndensity = 7850\npoisson_ratio = 0.29\n\
+        elements = 32\n[[string.section]]\nlength = \"250 m\"\nouter_diameter = \"165.1 mm\"\n\
+        inner_diameter = \"57.15 mm\"\nyoungs_modulus = \"210 GPa\"\ndensity = 7850\npoisson_ratio = 0.29\n\
+        elements = 16\n";
+
     #[test]
     fn damping_ratios_follow_rayleigh() {
         let (_, modes) = default_modes();
@@ -430,11 +511,17 @@ impl Decoupled {
         beta: f64,
     ) -> Decoupled {
         let (values, x) = generalized_symmetric_eigen(&basis.stiffness, &basis.mass);
-        let scale = values.iter().fold(0.0_f64, |a, &v| a.max(v.abs()));
-        // The rigid axial mode comes out at ±1e-11 relative: it is exactly zero.
+        // The rigid axial mode, when the basis has it, is the lowest eigenvalue; it comes out at
+        // round-off (±1e-11 relative) and is exactly zero.
+        let rigid = basis
+            .columns
+            .iter()
+            .filter(|c| **c == BasisColumn::RigidAxial)
+            .count();
         let stiffness: Vec<f64> = values
             .iter()
-            .map(|&v| if v.abs() <= 1e-12 * scale { 0.0 } else { v })
+            .enumerate()
+            .map(|(i, &v)| if i < rigid { 0.0 } else { v })
             .collect();
         let damping = stiffness.iter().map(|&l| alpha + beta * l).collect();
         let project = |v: &DVector<f64>| (x.transpose() * v).iter().copied().collect::<Vec<f64>>();
