@@ -12,12 +12,12 @@
 
 use crate::bit_rock::{BitRockLaw, LaneLaw, TuckerWang, law_from_settings};
 use crate::config::{BitRockSettings, Case, ProcessSettings};
-use crate::integrate::{IntegrationError, Span, integrate};
+use crate::integrate::{IntegrationError, StateSpan, solve};
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::avx512::F64x16;
 use crate::lanes::{Lanes, Mask, Vector};
-use crate::modal::Decoupled;
 use crate::process::{CoupledProcess, OrnsteinUhlenbeck, Process, ProcessError, presimulate};
+use crate::reduced::ReducedModel;
 use crate::rng::{LaneNoise, NoiseStream};
 use crate::simulate::{Model, tolerances};
 use crate::stats::{self, Ecdf, Moments};
@@ -146,8 +146,8 @@ impl AnyProcess {
 pub struct MonteCarlo {
     /// The case.
     pub case: Case,
-    /// Decoupled reduced model.
-    pub model: Decoupled,
+    /// The reduced model.
+    pub model: ReducedModel,
     /// Bit–rock law at the case's W̄ob.
     pub law: Box<dyn BitRockLaw>,
     /// The same law as a concrete type when it is Tucker–Wang (the fast path).
@@ -160,7 +160,7 @@ pub struct MonteCarlo {
     pub cutting_ratio: f64,
     /// Warm-up end time, s.
     pub start_time: f64,
-    /// Warm-up end state [η, η̇].
+    /// Warm-up end state ξ.
     pub start_state: Vec<f64>,
     /// Deterministic continuation over the stochastic window (A4 ≡ a4m): bit speed at every
     /// output time, rad/s.
@@ -178,20 +178,19 @@ impl MonteCarlo {
             .ok_or_else(|| EnsembleError::Scheme(st.scheme.clone()))?;
         let built = Model::new(case);
         let mut system = built.reduced_system();
-        let model = system.decoupled().clone();
-        let (q0, v0) = system.initial_state(case.operation.initial_axial_speed);
+        let model = system.model().clone();
+        let y0 = system.initial_state(case.operation.initial_axial_speed);
         let tol = tolerances(case);
-        let warm = integrate(
+        let warm = solve(
             &mut system,
-            Span {
+            StateSpan {
                 t0: 0.0,
                 t_end: st.warmup,
                 dt_out: st.warmup.max(1e-3),
-                q0: &q0,
-                v0: &v0,
+                y0: &y0,
             },
             &tol,
-            &mut |_, _, _| true,
+            &mut |_, _| true,
         )?;
         let cutting_ratio = match case.bit_rock {
             BitRockSettings::TuckerWang { a4, .. } if a4 != 0.0 => st.a4m / a4,
@@ -200,25 +199,23 @@ impl MonteCarlo {
         system.set_cutting_factor(cutting_ratio);
         let mut deterministic_bit_speed = Vec::new();
         let model_ref = &model;
-        integrate(
+        solve(
             &mut system,
-            Span {
+            StateSpan {
                 t0: warm.time,
                 t_end: warm.time + st.duration,
                 dt_out: st.output_interval,
-                q0: &warm.q,
-                v0: &warm.v,
+                y0: &warm.y,
             },
             &tol,
-            &mut |_, _, v| {
-                deterministic_bit_speed.push(dot(&model_ref.bit_torsion, v));
+            &mut |_, y| {
+                deterministic_bit_speed.push(model_ref.bit_motion(y).angular_speed);
                 true
             },
         )?;
         let deterministic_severity_pct =
             stats::stick_slip_severity(&deterministic_bit_speed, case.operation.top_speed);
-        let mut start_state = warm.q.clone();
-        start_state.extend_from_slice(&warm.v);
+        let start_state = warm.y;
         Ok(MonteCarlo {
             case: case.clone(),
             law: law_from_settings(&case.bit_rock, case.operation.weight_on_bit),
@@ -244,7 +241,6 @@ impl MonteCarlo {
             process: self.process.as_process(),
             cutting_ratio: self.cutting_ratio,
             offset: self.process.as_process().h(),
-            top_speed: self.case.operation.top_speed,
         }
     }
 
@@ -490,7 +486,6 @@ impl MonteCarlo {
             process,
             cutting_ratio: self.cutting_ratio,
             offset: process.h(),
-            top_speed: self.case.operation.top_speed,
         }
     }
 
@@ -728,11 +723,6 @@ pub fn step_convergence(
         }
     }
     rows
-}
-
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Runs samples `range` in parallel (rayon's current pool), results in index order.

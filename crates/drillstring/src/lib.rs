@@ -19,6 +19,7 @@ pub mod lanes;
 pub mod linalg;
 pub mod modal;
 pub mod process;
+pub mod reduced;
 pub mod rig;
 pub mod rng;
 pub mod sde;

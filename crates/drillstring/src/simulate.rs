@@ -9,7 +9,9 @@
 use crate::bit_rock::{BitRockLaw, law_from_settings};
 use crate::config::{Case, ModelKind};
 use crate::fe::{FeModel, Prestress};
-use crate::integrate::{IntegrationError, METHOD_NAME, SolverStats, Span, Tolerances, integrate};
+use crate::integrate::{
+    FirstOrder, IntegrationError, METHOD_NAME, SolverStats, StateSpan, Tolerances, solve,
+};
 use crate::modal::{Constrained, ModalAnalysis, ReducedBasis};
 use crate::stats;
 use crate::system::{DrillString, FullSystem, Observation, ReducedSystem};
@@ -95,10 +97,8 @@ pub struct Simulation {
     pub stats: SolverStats,
     /// The integrator's name.
     pub method: &'static str,
-    /// Final generalized displacements.
-    pub final_displacement: Vec<f64>,
-    /// Final generalized velocities.
-    pub final_velocity: Vec<f64>,
+    /// The model's final state.
+    pub final_state: Vec<f64>,
     /// Which model was integrated.
     pub model_kind: ModelKind,
 }
@@ -117,7 +117,12 @@ pub fn simulate(
             ModelKind::Reduced,
             progress,
         ),
-        ModelKind::Full => run(&mut model.full_system(), case, ModelKind::Full, progress),
+        ModelKind::Full => run(
+            &mut FirstOrder::new(model.full_system()),
+            case,
+            ModelKind::Full,
+            progress,
+        ),
     }
 }
 
@@ -137,32 +142,27 @@ fn run<S: DrillString + ?Sized>(
     kind: ModelKind,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Simulation, IntegrationError> {
-    let (q0, v0) = system.initial_state(case.operation.initial_axial_speed);
+    let y0 = system.initial_state(case.operation.initial_axial_speed);
     let dt = case.simulation.output_interval;
     let capacity = (case.simulation.duration / dt).ceil() as usize + 2;
-    let mut records: Vec<(f64, Vec<f64>, Vec<f64>)> = Vec::with_capacity(capacity);
-    let span = Span {
+    let mut records: Vec<(f64, Vec<f64>)> = Vec::with_capacity(capacity);
+    let span = StateSpan {
         t0: 0.0,
         t_end: case.simulation.duration,
         dt_out: dt,
-        q0: &q0,
-        v0: &v0,
+        y0: &y0,
     };
-    let end = integrate(system, span, &tolerances(case), &mut |t, q, v| {
-        records.push((t, q.to_vec(), v.to_vec()));
+    let end = solve(system, span, &tolerances(case), &mut |t, y| {
+        records.push((t, y.to_vec()));
         progress(t);
         true
     })?;
-    let observations = records
-        .iter()
-        .map(|(t, q, v)| system.observe(*t, q, v))
-        .collect();
+    let observations = records.iter().map(|(t, y)| system.observe(*t, y)).collect();
     Ok(Simulation {
         observations,
         stats: end.stats,
         method: METHOD_NAME,
-        final_displacement: end.q,
-        final_velocity: end.v,
+        final_state: end.y,
         model_kind: kind,
     })
 }

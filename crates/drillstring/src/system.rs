@@ -1,17 +1,18 @@
 //! The drill-string equations of motion ready for integration: the reduced model of Eq (3.42)
 //! and the full FE model of Eqs (3.35)/(3.36), each with a bit–rock law at the bit.
 //!
-//! Both have the form M q̈ = r(t, q, q̇) with
-//! r = −D q̇ − f_int(q, t) − d₂ Ω − f_bit b_u − t_bit b_θ,
-//! where the top rotation θ_top = Ω t has been removed (Eq 3.35) and b_u, b_θ pick the bit axial
-//! and torsional DOFs. This module owns the assembly of forces and Jacobians; it integrates
-//! nothing.
+//! The reduced model is the block-diagonal linear system of [`ReducedModel`] driven by the bit
+//! load; the full model has the form M q̈ = r(t, q, q̇) with
+//! r = −D q̇ − f_int(q, t) − d₂ Ω − f_bit b_u − t_bit b_θ, where the top rotation θ_top = Ω t has
+//! been removed (Eq 3.35) and b_u, b_θ pick the bit axial and torsional DOFs. This module owns
+//! the assembly of forces and Jacobians; it integrates nothing.
 
 use crate::bit_rock::{BitLoad, BitLoadJacobian, BitMotion, BitRockLaw};
 use crate::fe::{FeModel, torsion_dof};
-use crate::integrate::SecondOrderSystem;
+use crate::integrate::{FirstOrder, OdeSystem, SecondOrderSystem};
 use crate::linalg::{BandLu, Singular};
 use crate::modal::{Constrained, Decoupled, ReducedBasis};
+use crate::reduced::{Iteration, ReducedModel};
 use nalgebra::DMatrix;
 
 /// Everything worth recording at one instant.
@@ -19,9 +20,9 @@ use nalgebra::DMatrix;
 pub struct Observation {
     /// Time, s.
     pub time: f64,
-    /// Top angle Ω t, rad.
+    /// Top angle, rad.
     pub top_angle: f64,
-    /// Top speed Ω, rad/s.
+    /// Top speed, rad/s.
     pub top_speed: f64,
     /// Bit angle, rad.
     pub bit_angle: f64,
@@ -35,57 +36,33 @@ pub struct Observation {
     pub torque_on_bit: f64,
     /// Total weight on bit 𝒲ob = W̄ob + f_bit, N.
     pub weight_on_bit: f64,
-    /// Depth of cut, Eq (2.15) regularized as the law uses it, m/rad.
+    /// Depth of cut per radian δ_c = u̇/θ̇ (Eq 2.15), regularized like the law's torque, m/rad.
     pub depth_of_cut: f64,
     /// Torque applied by the top drive, N m.
     pub top_torque: f64,
 }
 
 /// A drill-string model that can be integrated and observed.
-pub trait DrillString: SecondOrderSystem {
+pub trait DrillString: OdeSystem {
     /// The state at t = 0: every node at speed Ω and the initial axial speed, θ = 0 (Section 3.6).
-    fn initial_state(&self, initial_axial_speed: f64) -> (Vec<f64>, Vec<f64>);
-    /// Derived quantities at (t, q, v).
-    fn observe(&mut self, t: f64, q: &[f64], v: &[f64]) -> Observation;
+    fn initial_state(&self, initial_axial_speed: f64) -> Vec<f64>;
+    /// Derived quantities at time t and state y.
+    fn observe(&mut self, t: f64, y: &[f64]) -> Observation;
     /// Sets the factor multiplying the law's cutting coefficient (1 = deterministic).
     fn set_cutting_factor(&mut self, factor: f64);
 }
 
-/// Depth of cut δ_c = u̇/θ̇ (Eq 2.15) regularized like Tucker–Wang's torque: u̇ θ̇ /(θ̇² + ε²).
-fn depth_of_cut(motion: &BitMotion, epsilon: f64) -> f64 {
-    let w = motion.angular_speed;
-    motion.axial_speed * w / (w * w + epsilon * epsilon)
-}
-
-/// Regularization used for the reported depth of cut, rad/s (Tucker–Wang's ε).
-pub const DEPTH_OF_CUT_EPSILON: f64 = 2.0;
-
 /// The reduced-order model, Eq (3.42), integrated in its decoupled modal coordinates
-/// ([`Decoupled`]): the iteration matrix is diagonal plus the rank-2 bit terms and is solved by
-/// the Sherman–Morrison–Woodbury formula in O(n).
+/// ([`ReducedModel::prescribed_speed`]): the iteration matrix is block-diagonal plus the rank-2
+/// bit terms and is solved by the Sherman–Morrison–Woodbury formula in O(n).
 #[derive(Debug)]
 pub struct ReducedSystem<'a, L: BitRockLaw + ?Sized> {
-    model: Decoupled,
-    top_self: (f64, f64),
-    top_speed: f64,
+    model: ReducedModel,
+    decoupled: Decoupled,
     law: &'a L,
     cutting_factor: f64,
-    factored: Woodbury,
-    scratch: Vec<f64>,
-}
-
-/// S = diag(s) + b_u pᵀ + b_θ rᵀ, factored for repeated solves.
-#[derive(Debug, Clone, Default)]
-struct Woodbury {
-    inv_diag: Vec<f64>,
-    p: Vec<f64>,
-    r: Vec<f64>,
-    yu: Vec<f64>,
-    yt: Vec<f64>,
-    /// Inverse of the 2×2 capacitance I + [p r]ᵀ [y_u y_θ].
-    cap_inv: [[f64; 2]; 2],
-    /// ∂t/∂θ and ∂f/∂θ of the last factorization, for R_q products.
-    q_terms: (f64, f64),
+    iteration: Iteration,
+    rate: Vec<f64>,
 }
 
 impl<'a, L: BitRockLaw + ?Sized> ReducedSystem<'a, L> {
@@ -100,48 +77,30 @@ impl<'a, L: BitRockLaw + ?Sized> ReducedSystem<'a, L> {
         let top = torsion_dof(0);
         let mass_column =
             nalgebra::DVector::from_iterator(c.len(), c.free.iter().map(|&r| fe.mass[(r, top)]));
-        let model = Decoupled::new(basis, &mass_column, fe.rayleigh.alpha, fe.rayleigh.beta);
-        let n = model.len();
-        ReducedSystem {
-            model,
-            top_self: (fe.damping[(top, top)], fe.stiffness[(top, top)]),
+        let decoupled = Decoupled::new(basis, &mass_column, fe.rayleigh.alpha, fe.rayleigh.beta);
+        let model = ReducedModel::prescribed_speed(
+            &decoupled,
             top_speed,
+            (fe.damping[(top, top)], fe.stiffness[(top, top)]),
+        );
+        ReducedSystem {
+            iteration: Iteration::new(&model),
+            rate: vec![0.0; model.len()],
+            model,
+            decoupled,
             law,
             cutting_factor: 1.0,
-            factored: Woodbury {
-                inv_diag: vec![0.0; n],
-                p: vec![0.0; n],
-                r: vec![0.0; n],
-                yu: vec![0.0; n],
-                yt: vec![0.0; n],
-                ..Woodbury::default()
-            },
-            scratch: vec![0.0; n],
         }
     }
 
-    /// The decoupled model being integrated.
-    pub fn decoupled(&self) -> &Decoupled {
+    /// The linear model being integrated.
+    pub fn model(&self) -> &ReducedModel {
         &self.model
     }
-
-    #[inline]
-    fn motion(&self, q: &[f64], v: &[f64]) -> BitMotion {
-        BitMotion {
-            axial_speed: dot(&self.model.bit_axial, v),
-            angular_speed: dot(&self.model.bit_torsion, v),
-            angle: dot(&self.model.bit_torsion, q),
-        }
-    }
 }
 
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-impl<L: BitRockLaw + ?Sized> SecondOrderSystem for ReducedSystem<'_, L> {
-    fn dofs(&self) -> usize {
+impl<L: BitRockLaw + ?Sized> OdeSystem for ReducedSystem<'_, L> {
+    fn len(&self) -> usize {
         self.model.len()
     }
 
@@ -151,128 +110,74 @@ impl<L: BitRockLaw + ?Sized> SecondOrderSystem for ReducedSystem<'_, L> {
 
     fn mass_solve_inplace(&self, _x: &mut [f64]) {}
 
-    fn force_inplace(&mut self, t: f64, q: &[f64], v: &[f64], out: &mut [f64]) {
-        let load = self.law.load(&self.motion(q, v), self.cutting_factor);
-        let m = &self.model;
-        let om = self.top_speed;
-        for i in 0..m.len() {
-            out[i] = -m.damping[i] * v[i]
-                - m.stiffness[i] * q[i]
-                - m.top_damping[i] * om
-                - m.top_stiffness[i] * om * t
-                - load.axial_force * m.bit_axial[i]
-                - load.torque * m.bit_torsion[i];
-        }
+    fn rhs_inplace(&mut self, t: f64, y: &[f64], out: &mut [f64]) {
+        let load = self
+            .law
+            .load(&self.model.bit_motion(y), self.cutting_factor);
+        self.model.drift_inplace(t, y, &load, out);
     }
 
-    fn force_time_derivative_inplace(&mut self, _t: f64, _q: &[f64], _v: &[f64], out: &mut [f64]) {
-        for i in 0..self.model.len() {
-            out[i] = -self.model.top_stiffness[i] * self.top_speed;
-        }
-    }
-
-    fn factor_inplace(&mut self, _t: f64, q: &[f64], v: &[f64], c: f64) -> Result<(), Singular> {
+    fn factor_inplace(&mut self, _t: f64, y: &[f64], c: f64) -> Result<(), Singular> {
         let (_, j) = self
             .law
-            .load_and_jacobian(&self.motion(q, v), self.cutting_factor);
-        let m = &self.model;
-        let w = &mut self.factored;
-        // S = M − c R_v − c² R_q = diag(1 + c d_i + c² λ_i) + b_u pᵀ + b_θ rᵀ.
-        let (pu, pt) = (
-            c * j.force_axial_speed,
-            c * j.force_angular_speed + c * c * j.force_angle,
-        );
-        let (ru, rt) = (
-            c * j.torque_axial_speed,
-            c * j.torque_angular_speed + c * c * j.torque_angle,
-        );
-        let mut cap = [[1.0, 0.0], [0.0, 1.0]];
-        for i in 0..m.len() {
-            let inv = 1.0 / (1.0 + c * m.damping[i] + c * c * m.stiffness[i]);
-            let (bu, bt) = (m.bit_axial[i], m.bit_torsion[i]);
-            w.inv_diag[i] = inv;
-            w.p[i] = pu * bu + pt * bt;
-            w.r[i] = ru * bu + rt * bt;
-            w.yu[i] = bu * inv;
-            w.yt[i] = bt * inv;
-            cap[0][0] += w.p[i] * w.yu[i];
-            cap[0][1] += w.p[i] * w.yt[i];
-            cap[1][0] += w.r[i] * w.yu[i];
-            cap[1][1] += w.r[i] * w.yt[i];
-        }
-        let det = cap[0][0] * cap[1][1] - cap[0][1] * cap[1][0];
-        if det == 0.0 || !det.is_finite() {
-            return Err(Singular { row: 0 });
-        }
-        w.cap_inv = [
-            [cap[1][1] / det, -cap[0][1] / det],
-            [-cap[1][0] / det, cap[0][0] / det],
-        ];
-        w.q_terms = (j.torque_angle, j.force_angle);
-        Ok(())
+            .load_and_jacobian(&self.model.bit_motion(y), self.cutting_factor);
+        self.iteration
+            .factor_inplace(&self.model, &j, c)
+            .ok_or(Singular { row: 0 })
     }
 
-    fn force_q_jacobian_mul_inplace(&self, x: &[f64], out: &mut [f64]) {
-        let m = &self.model;
-        let (t_theta, f_theta) = self.factored.q_terms;
-        let theta = dot(&m.bit_torsion, x);
-        for i in 0..m.len() {
-            out[i] = -m.stiffness[i] * x[i]
-                - (m.bit_axial[i] * f_theta + m.bit_torsion[i] * t_theta) * theta;
-        }
+    fn solve_inplace(&mut self, x: &mut [f64]) {
+        self.iteration.solve_inplace(&self.model, x);
     }
 
-    fn solve_inplace(&self, x: &mut [f64]) {
-        let w = &self.factored;
-        let (mut g0, mut g1) = (0.0, 0.0);
-        for i in 0..x.len() {
-            x[i] *= w.inv_diag[i];
-            g0 += w.p[i] * x[i];
-            g1 += w.r[i] * x[i];
-        }
-        let h0 = w.cap_inv[0][0] * g0 + w.cap_inv[0][1] * g1;
-        let h1 = w.cap_inv[1][0] * g0 + w.cap_inv[1][1] * g1;
-        for i in 0..x.len() {
-            x[i] -= w.yu[i] * h0 + w.yt[i] * h1;
-        }
+    fn rhs_and_factor_inplace(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        c: f64,
+        out: &mut [f64],
+    ) -> Result<(), Singular> {
+        let (load, j) = self
+            .law
+            .load_and_jacobian(&self.model.bit_motion(y), self.cutting_factor);
+        self.model.drift_inplace(t, y, &load, out);
+        self.iteration
+            .factor_inplace(&self.model, &j, c)
+            .ok_or(Singular { row: 0 })
     }
 }
 
 impl<L: BitRockLaw + ?Sized> DrillString for ReducedSystem<'_, L> {
-    fn initial_state(&self, initial_axial_speed: f64) -> (Vec<f64>, Vec<f64>) {
+    fn initial_state(&self, initial_axial_speed: f64) -> Vec<f64> {
         // In the reduced coordinates φ_rt and φ_ra are the uniform rotation and translation with
         // unit entries, so uniform speeds are exactly their first two coordinates.
-        let n = self.model.len();
+        let d = &self.decoupled;
+        let n = d.len();
         let mut qdot = vec![0.0; n];
-        qdot[0] = self.top_speed;
-        let axially_free = self.model.bit_axial.iter().any(|&b| b != 0.0);
+        qdot[0] = self.model.top_speed.value(0.0, &[], &[]);
+        let axially_free = d.bit_axial.iter().any(|&b| b != 0.0);
         if axially_free && !self.law.axially_locked() && n > 1 {
             qdot[1] = initial_axial_speed;
         }
-        (vec![0.0; n], self.model.from_reduced(&qdot))
+        d.from_reduced(&qdot)
+            .into_iter()
+            .flat_map(|v| [0.0, v])
+            .collect()
     }
 
-    fn observe(&mut self, t: f64, q: &[f64], v: &[f64]) -> Observation {
-        let motion = self.motion(q, v);
-        let load = self.law.load(&motion, self.cutting_factor);
-        let mut acc = std::mem::take(&mut self.scratch);
-        self.force_inplace(t, q, v, &mut acc);
+    fn observe(&mut self, t: f64, y: &[f64]) -> Observation {
         let m = &self.model;
-        let om = self.top_speed;
-        let top_torque = dot(&m.top_mass, &acc)
-            + dot(&m.top_damping, v)
-            + dot(&m.top_stiffness, q)
-            + self.top_self.0 * om
-            + self.top_self.1 * om * t;
-        self.scratch = acc;
+        let motion = m.bit_motion(y);
+        let load = self.law.load(&motion, self.cutting_factor);
+        m.drift_inplace(t, y, &load, &mut self.rate);
         observation(
             t,
-            om,
+            (m.top_angle.value(t, y, &[]), m.top_speed.value(t, y, &[])),
             motion,
             load,
             self.law,
-            dot(&m.bit_axial, q),
-            top_torque,
+            dot(&m.bit_axial_position, y),
+            m.top_torque.value(t, y, &self.rate),
         )
     }
 
@@ -281,9 +186,15 @@ impl<L: BitRockLaw + ?Sized> DrillString for ReducedSystem<'_, L> {
     }
 }
 
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Depth of cut per radian δ_c = u̇/θ̇ (Eq 2.15), regularized as the law regularizes its torque.
 fn observation<L: BitRockLaw + ?Sized>(
     t: f64,
-    om: f64,
+    (top_angle, top_speed): (f64, f64),
     motion: BitMotion,
     load: BitLoad,
     law: &L,
@@ -292,15 +203,15 @@ fn observation<L: BitRockLaw + ?Sized>(
 ) -> Observation {
     Observation {
         time: t,
-        top_angle: om * t,
-        top_speed: om,
+        top_angle,
+        top_speed,
         bit_angle: motion.angle,
         bit_speed: motion.angular_speed,
         bit_axial_displacement,
         bit_axial_speed: motion.axial_speed,
         torque_on_bit: load.torque,
         weight_on_bit: law.nominal_weight_on_bit() + load.axial_force,
-        depth_of_cut: depth_of_cut(&motion, DEPTH_OF_CUT_EPSILON),
+        depth_of_cut: law.depth_of_cut(&motion),
         top_torque,
     }
 }
@@ -510,24 +421,6 @@ impl<L: BitRockLaw + ?Sized> SecondOrderSystem for FullSystem<'_, L> {
         }
     }
 
-    fn force_time_derivative_inplace(&mut self, t: f64, q: &[f64], v: &[f64], out: &mut [f64]) {
-        if self.prestress.is_none() {
-            for i in 0..out.len() {
-                out[i] = -self.top_stiffness[i] * self.top_speed;
-            }
-            return;
-        }
-        // With K_g the top rotation enters nonlinearly: difference the internal force in t.
-        let h = 1e-6 * t.abs().max(1.0);
-        let mut plus = vec![0.0; out.len()];
-        let mut minus = vec![0.0; out.len()];
-        self.force_inplace(t + h, q, v, &mut plus);
-        self.force_inplace(t - h, q, v, &mut minus);
-        for i in 0..out.len() {
-            out[i] = (plus[i] - minus[i]) / (2.0 * h);
-        }
-    }
-
     fn factor_inplace(&mut self, t: f64, q: &[f64], v: &[f64], c: f64) -> Result<(), Singular> {
         let (_, j) = self
             .law
@@ -550,10 +443,10 @@ impl<L: BitRockLaw + ?Sized> SecondOrderSystem for FullSystem<'_, L> {
     }
 }
 
-impl<L: BitRockLaw + ?Sized> DrillString for FullSystem<'_, L> {
-    fn initial_state(&self, initial_axial_speed: f64) -> (Vec<f64>, Vec<f64>) {
-        let v = self
-            .free
+impl<L: BitRockLaw + ?Sized> FullSystem<'_, L> {
+    /// The state at t = 0 as (q, v): every node at speed Ω and the initial axial speed.
+    fn initial_velocity(&self, initial_axial_speed: f64) -> Vec<f64> {
+        self.free
             .iter()
             .map(|&d| {
                 if d % 2 == 1 {
@@ -564,11 +457,10 @@ impl<L: BitRockLaw + ?Sized> DrillString for FullSystem<'_, L> {
                     initial_axial_speed
                 }
             })
-            .collect();
-        (vec![0.0; self.free.len()], v)
+            .collect()
     }
 
-    fn observe(&mut self, t: f64, q: &[f64], v: &[f64]) -> Observation {
+    fn observe_at(&mut self, t: f64, q: &[f64], v: &[f64]) -> Observation {
         let motion = self.motion(q, v);
         let load = self.law.load(&motion, self.cutting_factor);
         let n = self.free.len();
@@ -599,10 +491,23 @@ impl<L: BitRockLaw + ?Sized> DrillString for FullSystem<'_, L> {
             }
         }
         let axial = self.bit_axial.map_or(0.0, |i| q[i]);
-        observation(t, om, motion, load, self.law, axial, torque)
+        observation(t, (om * t, om), motion, load, self.law, axial, torque)
+    }
+}
+
+impl<L: BitRockLaw + ?Sized> DrillString for FirstOrder<FullSystem<'_, L>> {
+    fn initial_state(&self, initial_axial_speed: f64) -> Vec<f64> {
+        let mut y = vec![0.0; self.system.dofs()];
+        y.extend(self.system.initial_velocity(initial_axial_speed));
+        y
+    }
+
+    fn observe(&mut self, t: f64, y: &[f64]) -> Observation {
+        let n = self.system.dofs();
+        self.system.observe_at(t, &y[..n], &y[n..])
     }
 
     fn set_cutting_factor(&mut self, factor: f64) {
-        self.cutting_factor = factor;
+        self.system.cutting_factor = factor;
     }
 }

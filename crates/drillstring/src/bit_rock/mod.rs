@@ -169,6 +169,17 @@ pub trait BitRockLaw: Send + Sync + std::fmt::Debug {
         )
     }
 
+    /// Depth of cut per radian δ_c = u̇/θ̇, Eq (2.15), as the law sees it, m/rad. The default is
+    /// Eq (2.15) as printed (zero when the bit has no axial motion); laws that regularize their
+    /// torque at θ̇ = 0 regularize it the same way.
+    fn depth_of_cut(&self, motion: &BitMotion) -> f64 {
+        if motion.axial_speed == 0.0 {
+            0.0
+        } else {
+            motion.axial_speed / motion.angular_speed
+        }
+    }
+
     /// Whether the law requires the bit to be axially locked (no axial bit dynamics).
     fn axially_locked(&self) -> bool {
         false

@@ -206,6 +206,12 @@ impl BitRockLaw for TuckerWang {
     fn nominal_weight_on_bit(&self) -> f64 {
         self.weight_on_bit
     }
+
+    /// δ_c = u̇/θ̇ regularized like t_bit's a4 Z² u̇/w: u̇ w/(w² + ε²), with this law's ε.
+    fn depth_of_cut(&self, motion: &BitMotion) -> f64 {
+        let w = motion.angular_speed;
+        motion.axial_speed * w / (w * w + self.epsilon * self.epsilon)
+    }
 }
 
 fn one_lane(m: &BitMotion) -> BitMotion<Lanes<1>> {

@@ -61,10 +61,6 @@ impl SecondOrderSystem for OneDofRig {
             - self.torque_on_bit(v[0]);
     }
 
-    fn force_time_derivative_inplace(&mut self, _t: f64, _q: &[f64], _v: &[f64], out: &mut [f64]) {
-        out[0] = self.structure.torsional_stiffness * self.structure.top_speed;
-    }
-
     fn factor_inplace(&mut self, _t: f64, _q: &[f64], v: &[f64], c: f64) -> Result<(), Singular> {
         let s = &self.structure;
         let (_, jac) = self.law.load_and_jacobian(

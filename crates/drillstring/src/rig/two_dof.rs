@@ -201,11 +201,6 @@ impl SecondOrderSystem for TwoDofRig {
         out[1] = self.jack_force(q[0]) - s.body_mass * s.gravity - load.axial_force;
     }
 
-    fn force_time_derivative_inplace(&mut self, _t: f64, _q: &[f64], _v: &[f64], out: &mut [f64]) {
-        out[0] = self.structure.torsional_stiffness * self.structure.top_speed;
-        out[1] = 0.0;
-    }
-
     fn factor_inplace(&mut self, _t: f64, q: &[f64], v: &[f64], c: f64) -> Result<(), Singular> {
         let s = self.structure;
         let (_, jac) = self.bit_load_and_jacobian(v);

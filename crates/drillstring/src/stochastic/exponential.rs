@@ -1,11 +1,12 @@
 //! The default scheme, `exponential-implicit`, advancing W samples in lock-step.
 //!
-//! Over a step Δ from t₀ the decoupled modes obey η̈ᵢ + cᵢ η̇ᵢ + λᵢ ηᵢ = gᵢ(t), with gᵢ the
-//! top-drive forcing (affine in t) and the bit load. The linear part is integrated exactly
-//! (Φ = exp(AΔ) per mode, and the exact response to the affine forcing); the bit load (f, t) is
-//! held at its end-of-step value, which makes the end-of-step bit motion s = (u̇, w, θ) the
-//! solution of the 3-unknown system s = s_free − G·F(s), solved by Newton's method. H advances
-//! first by its exact Gaussian transition with the bit speed at the start of the step (Itô).
+//! Over a step Δ from t₀ each block of the reduced model ([`ReducedModel`]) obeys
+//! ξ' = A ξ + g₀ + g₁ t + u, with g₀ + g₁ t the top-boundary forcing and u the bit load held over
+//! the step. The linear part is integrated exactly (Φ = exp(AΔ) per block, and the exact response
+//! to the affine forcing); the bit load (f, t) is held at its end-of-step value, which makes the
+//! end-of-step bit motion s = (u̇, w, θ) the solution of the 3-unknown system s = s_free − G·F(s),
+//! solved by Newton's method. H advances first by its exact Gaussian transition with the bit speed
+//! at the start of the step (Itô).
 //!
 //! The stiff 1/(a2 Z²) axial damper of Tucker–Wang (SPEC §2) is inside F and therefore implicit:
 //! the scheme has no stability limit from it.
@@ -18,18 +19,33 @@
 use super::{LaneObservation, Lockstep, MAX_BIT_SPEED, StepFailure, StochasticDrillString};
 use crate::bit_rock::{BitLoad, BitLoadJacobian, BitMotion, BitRockLaw, LaneLaw};
 use crate::lanes::{LaneMask, Lanes, Vector};
-use crate::modal::Decoupled;
 use crate::process::{Process, transition_factors};
+use crate::reduced::{Block, ReducedModel};
+use nalgebra::DMatrix;
 
-/// Per-mode exact transition of η̈ + c η̇ + λ η = g(t) over one step Δ.
+/// The exact transition of one block over a step Δ, state entries `k..k + size`.
+#[derive(Debug, Clone)]
+struct BlockTransition {
+    /// First state entry.
+    offset: usize,
+    /// 1 or 2 entries.
+    size: usize,
+    /// Φ(Δ) = exp(AΔ), row-major (1×1 blocks use [0][0]).
+    phi: [[f64; 2]; 2],
+    /// Response to the affine forcing over a step from t₀: `constant + slope·t₀`.
+    constant: [f64; 2],
+    /// See `constant`.
+    slope: [f64; 2],
+}
+
+/// The exact transition of the whole model over one step Δ.
 #[derive(Debug, Clone)]
 struct ExponentialCoefficients {
-    /// Φ(Δ) = exp(A Δ), row-major 2×2 per mode.
-    phi: Vec<[f64; 4]>,
-    /// Response to a unit g held over the step.
-    gamma_hold: Vec<[f64; 2]>,
-    /// Response to the top-drive forcing −Ω(d₂ + k₂ t) over a step from t₀: a + b t₀ (η, η̇).
-    forcing: Vec<[f64; 4]>,
+    blocks: Vec<BlockTransition>,
+    /// Response of the state to a unit axial bit force held over the step (applied as −f).
+    hold_force: Vec<f64>,
+    /// Response of the state to a unit torque on bit held over the step (applied as −t).
+    hold_torque: Vec<f64>,
     /// Sensitivity of the end-of-step bit motion (u̇, w, θ) to the held bit load (f, t).
     g: [[f64; 2]; 3],
     /// (e^{−κΔ}, σ·spread) of [`transition_factors`] when the process does not depend on the
@@ -38,63 +54,86 @@ struct ExponentialCoefficients {
 }
 
 impl ExponentialCoefficients {
-    fn new(model: &Decoupled, dt: f64, top_speed: f64) -> ExponentialCoefficients {
+    fn new(model: &ReducedModel, dt: f64) -> ExponentialCoefficients {
         let n = model.len();
-        let mut phi = Vec::with_capacity(n);
-        let mut gamma1 = Vec::with_capacity(n);
-        let mut gamma_hold = Vec::with_capacity(n);
-        for i in 0..n {
-            // z = [η, η̇, g, ġ]: ż = [[0,1,0,0],[−λ,−c,1,0],[0,0,0,1],[0,0,0,0]] z, so exp(MΔ)
-            // holds Φ(Δ), ∫₀^Δ Φ(Δ−s) B ds (g held) and ∫₀^Δ Φ(Δ−s) B s ds (unit ramp of g).
-            let (lambda, c) = (model.stiffness[i], model.damping[i]);
-            let m = [
-                [0.0, dt, 0.0, 0.0],
-                [-lambda * dt, -c * dt, dt, 0.0],
-                [0.0, 0.0, 0.0, dt],
-                [0.0, 0.0, 0.0, 0.0],
-            ];
-            let e = expm4(&m);
-            phi.push([e[0][0], e[0][1], e[1][0], e[1][1]]);
-            let hold = [e[0][2], e[1][2]];
-            // g linear from g_n to g_{n+1}: ġ = (g_{n+1} − g_n)/Δ.
-            let ramp = [e[0][3] / dt, e[1][3] / dt];
-            gamma_hold.push(hold);
-            gamma1.push(ramp);
+        let mut blocks = Vec::with_capacity(model.blocks.len());
+        let mut hold_force = vec![0.0; n];
+        let mut hold_torque = vec![0.0; n];
+        let mut k = 0;
+        for block in &model.blocks {
+            let size = block.size();
+            // z = [ξ, p, r] with ξ' = Aξ + p, p' = r, r' = 0 over the step: exp of
+            // [[AΔ, IΔ, 0], [0, 0, IΔ], [0, 0, 0]] holds Φ(Δ), Γ₀ = ∫₀^Δ Φ(Δ−s) ds (input held)
+            // and Γ₁ = ∫₀^Δ Φ(Δ−s) s ds (input growing like s).
+            let mut m = DMatrix::zeros(3 * size, 3 * size);
+            for i in 0..size {
+                for j in 0..size {
+                    m[(i, j)] = match block {
+                        Block::Pair(a) => a[i][j] * dt,
+                        Block::Single(a) => a * dt,
+                    };
+                }
+                m[(i, size + i)] = dt;
+                m[(size + i, 2 * size + i)] = dt;
+            }
+            let e = m.exp();
+            let at = |r: usize, c: usize| e[(r, c)];
+            let mut phi = [[0.0; 2]; 2];
+            let mut gamma0 = [[0.0; 2]; 2];
+            let mut gamma1 = [[0.0; 2]; 2];
+            for i in 0..size {
+                for j in 0..size {
+                    phi[i][j] = at(i, j);
+                    gamma0[i][j] = at(i, size + j);
+                    gamma1[i][j] = at(i, 2 * size + j);
+                }
+            }
+            let apply = |g: &[[f64; 2]; 2], v: &[f64]| -> [f64; 2] {
+                let mut out = [0.0; 2];
+                for i in 0..size {
+                    out[i] = (0..size).map(|j| g[i][j] * v[k + j]).sum();
+                }
+                out
+            };
+            // g₀ + g₁ (t₀ + s): Γ₀ (g₀ + g₁ t₀) + Γ₁ g₁.
+            let (g0, g1, ramp) = (
+                apply(&gamma0, &model.forcing),
+                apply(&gamma0, &model.forcing_rate),
+                apply(&gamma1, &model.forcing_rate),
+            );
+            let (hf, ht) = (
+                apply(&gamma0, &model.bit_force),
+                apply(&gamma0, &model.bit_torque),
+            );
+            hold_force[k..k + size].copy_from_slice(&hf[..size]);
+            hold_torque[k..k + size].copy_from_slice(&ht[..size]);
+            blocks.push(BlockTransition {
+                offset: k,
+                size,
+                phi,
+                constant: [g0[0] + ramp[0], g0[1] + ramp[1]],
+                slope: g1,
+            });
+            k += size;
         }
-        // Held load (f, t) enters mode i as g_i = −f b_u,i − t b_θ,i.
+        let rows = [&model.bit_axial_speed, &model.bit_speed, &model.bit_angle];
         let mut g = [[0.0; 2]; 3];
-        for i in 0..n {
-            let (bu, bt) = (model.bit_axial[i], model.bit_torsion[i]);
-            let [gh_eta, gh_vel] = gamma_hold[i];
-            g[0][0] += bu * gh_vel * bu;
-            g[0][1] += bu * gh_vel * bt;
-            g[1][0] += bt * gh_vel * bu;
-            g[1][1] += bt * gh_vel * bt;
-            g[2][0] += bt * gh_eta * bu;
-            g[2][1] += bt * gh_eta * bt;
+        for (o, row) in rows.iter().enumerate() {
+            g[o] = [dot(row, &hold_force), dot(row, &hold_torque)];
         }
-        let om = top_speed;
-        let forcing = (0..n)
-            .map(|i| {
-                // γ0 a(t₀) + γ1 a(t₁) with a(t) = −Ω(d₂ᵢ + k₂ᵢ t), t₁ = t₀ + Δ, γ0 + γ1 = γ_hold.
-                let (d2, k2) = (model.top_damping[i], model.top_stiffness[i]);
-                let (h, r) = (gamma_hold[i], gamma1[i]);
-                [
-                    -om * (h[0] * d2 + r[0] * k2 * dt),
-                    -om * h[0] * k2,
-                    -om * (h[1] * d2 + r[1] * k2 * dt),
-                    -om * h[1] * k2,
-                ]
-            })
-            .collect();
         ExponentialCoefficients {
-            phi,
-            gamma_hold,
-            forcing,
+            blocks,
+            hold_force,
+            hold_torque,
             g,
             process_transition: None,
         }
     }
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// One sample's state in every lane: modal coordinates, H, and the bit motion and load at the
@@ -103,10 +142,8 @@ impl ExponentialCoefficients {
 struct LaneState<const W: usize, V: Vector<W>> {
     /// Time, s (shared: the lanes step together).
     time: f64,
-    /// Modal displacements η, one vector of lanes per mode.
-    eta: Vec<V>,
-    /// Modal velocities η̇.
-    eta_dot: Vec<V>,
+    /// The model state ξ, one vector of lanes per entry.
+    xi: Vec<V>,
     /// The process H.
     h: V,
     /// Bit motion.
@@ -138,7 +175,7 @@ where
     L: BitRockLaw + LaneLaw + ?Sized,
     P: Process + ?Sized,
 {
-    /// Starts every lane at `time` from the modal state `start` = [η, η̇] with its own H
+    /// Starts every lane at `time` from the model state `start` = ξ with its own H
     /// (`process_value`), for steps of `dt` seconds.
     pub fn new(
         sys: StochasticDrillString<'a, L, P>,
@@ -147,20 +184,18 @@ where
         start: &[f64],
         process_value: Lanes<W>,
     ) -> ExponentialLanes<'a, W, V, L, P> {
-        let mut coefficients = ExponentialCoefficients::new(sys.model, dt, sys.top_speed);
+        let mut coefficients = ExponentialCoefficients::new(sys.model, dt);
         let (slow, fast) = (sys.process.coefficients(0.0), sys.process.coefficients(1.0));
         if slow == fast {
             let (decay, spread) = transition_factors(Lanes::<1>::from(slow.rate), dt);
             coefficients.process_transition = Some((decay.get(), slow.intensity * spread.get()));
         }
-        let n = sys.modes();
-        let eta: Vec<V> = start[..n].iter().map(|&v| V::splat(v)).collect();
-        let eta_dot: Vec<V> = start[n..2 * n].iter().map(|&v| V::splat(v)).collect();
+        let xi: Vec<V> = start[..sys.states()].iter().map(|&v| V::splat(v)).collect();
         let process_value = V::from_lanes(process_value);
         let motion = BitMotion {
-            axial_speed: project(&sys.model.bit_axial, &eta_dot),
-            angular_speed: project(&sys.model.bit_torsion, &eta_dot),
-            angle: project(&sys.model.bit_torsion, &eta),
+            axial_speed: project(&sys.model.bit_axial_speed, &xi),
+            angular_speed: project(&sys.model.bit_speed, &xi),
+            angle: project(&sys.model.bit_angle, &xi),
         };
         let (load, _) = sys
             .law
@@ -171,8 +206,7 @@ where
             dt,
             state: LaneState {
                 time,
-                eta,
-                eta_dot,
+                xi,
                 h: process_value,
                 motion,
                 load,
@@ -216,7 +250,6 @@ where
         let (sys, c, dt) = (&self.sys, &self.coefficients, self.dt);
         let state = &mut self.state;
         let model = sys.model;
-        let n = model.len();
         let t0 = state.time;
 
         // H first: Itô, with the bit speed at the start of the step.
@@ -237,18 +270,27 @@ where
         };
         let cutting = cutting_factor(sys, state.h);
 
-        // Free response (no bit load) with the exact top-drive forcing.
+        // Free response (no bit load) with the exact top-boundary forcing.
         let mut free = [V::splat(0.0); 3];
-        for i in 0..n {
-            let (p, f) = (&c.phi[i], &c.forcing[i]);
-            let (eta, eta_dot) = (state.eta[i], state.eta_dot[i]);
-            let e = eta * p[0] + eta_dot * p[1] + (f[0] + f[1] * t0);
-            let v = eta * p[2] + eta_dot * p[3] + (f[2] + f[3] * t0);
-            state.eta[i] = e;
-            state.eta_dot[i] = v;
-            free[0] += v * model.bit_axial[i];
-            free[1] += v * model.bit_torsion[i];
-            free[2] += e * model.bit_torsion[i];
+        let (ud, w, th) = (&model.bit_axial_speed, &model.bit_speed, &model.bit_angle);
+        for b in &c.blocks {
+            let k = b.offset;
+            if b.size == 2 {
+                let (x0, x1) = (state.xi[k], state.xi[k + 1]);
+                let e0 = x0 * b.phi[0][0] + x1 * b.phi[0][1] + (b.constant[0] + b.slope[0] * t0);
+                let e1 = x0 * b.phi[1][0] + x1 * b.phi[1][1] + (b.constant[1] + b.slope[1] * t0);
+                state.xi[k] = e0;
+                state.xi[k + 1] = e1;
+                free[0] += e0 * ud[k] + e1 * ud[k + 1];
+                free[1] += e0 * w[k] + e1 * w[k + 1];
+                free[2] += e0 * th[k] + e1 * th[k + 1];
+            } else {
+                let e0 = state.xi[k] * b.phi[0][0] + (b.constant[0] + b.slope[0] * t0);
+                state.xi[k] = e0;
+                free[0] += e0 * ud[k];
+                free[1] += e0 * w[k];
+                free[2] += e0 * th[k];
+            }
         }
 
         // Solve s = free − G·F(s) for the end-of-step bit motion s = (u̇, w, θ), per lane.
@@ -319,10 +361,8 @@ where
             }
         }
 
-        for i in 0..n {
-            let gi = -load.axial_force * model.bit_axial[i] - load.torque * model.bit_torsion[i];
-            state.eta[i] += gi * c.gamma_hold[i][0];
-            state.eta_dot[i] += gi * c.gamma_hold[i][1];
+        for i in 0..state.xi.len() {
+            state.xi[i] -= load.axial_force * c.hold_force[i] + load.torque * c.hold_torque[i];
         }
         state.time = t0 + dt;
         state.motion = BitMotion {
@@ -405,43 +445,4 @@ fn solve3<const W: usize, V: Vector<W>>(a: &[[V; 3]; 3], b: &[V; 3]) -> ([V; 3],
         + b[0] * c02)
         * inv;
     ([x0, x1, x2], solvable)
-}
-
-/// exp(M) of a 4×4 matrix by scaling and squaring with a Taylor series.
-fn expm4(m: &[[f64; 4]; 4]) -> [[f64; 4]; 4] {
-    let norm = m
-        .iter()
-        .map(|r| r.iter().map(|v| v.abs()).sum::<f64>())
-        .fold(0.0, f64::max);
-    let squarings = if norm > 0.5 {
-        (norm / 0.5).log2().ceil() as i32
-    } else {
-        0
-    };
-    let scale = 0.5_f64.powi(squarings);
-    let a: [[f64; 4]; 4] = std::array::from_fn(|i| std::array::from_fn(|j| m[i][j] * scale));
-    let mul = |x: &[[f64; 4]; 4], y: &[[f64; 4]; 4]| -> [[f64; 4]; 4] {
-        std::array::from_fn(|i| std::array::from_fn(|j| (0..4).map(|k| x[i][k] * y[k][j]).sum()))
-    };
-    let mut result: [[f64; 4]; 4] =
-        std::array::from_fn(|i| std::array::from_fn(|j| f64::from(u8::from(i == j))));
-    let mut term = result;
-    for k in 1..=20 {
-        term = mul(&term, &a);
-        let inv = 1.0 / k as f64;
-        for row in term.iter_mut() {
-            for v in row.iter_mut() {
-                *v *= inv;
-            }
-        }
-        for i in 0..4 {
-            for j in 0..4 {
-                result[i][j] += term[i][j];
-            }
-        }
-    }
-    for _ in 0..squarings {
-        result = mul(&result, &result);
-    }
-    result
 }

@@ -2,12 +2,12 @@
 //! cutting coefficient A4(t) = a4m (h + H(t))² (Eqs 4.2, 4.12, 4.23), and the time-stepping
 //! schemes that integrate it.
 //!
-//! The state is X = [η, η̇, H]: the decoupled modal coordinates of the reduced model
-//! ([`Decoupled`]) and the process H. Three schemes are offered as values that declare their
+//! The state is X = [ξ, H]: the block-diagonal state of the reduced model ([`ReducedModel`],
+//! whose drift is the one definition of Eq 3.42 every scheme evaluates) and the process H. Three schemes are offered as values that declare their
 //! properties ([`SchemeChoice::info`]):
 //!
 //! - `exponential-implicit` (default): the linear modal part is integrated exactly over each
-//!   step (with the affine top-drive forcing exact too), the bit forces are held at their
+//!   step (with the affine top-boundary forcing exact too), the bit forces are held at their
 //!   end-of-step value and solved implicitly (a 3-unknown Newton iteration on the bit motion),
 //!   and H advances by its exact Gaussian transition with the bit speed frozen at the start of
 //!   the step (Itô). The 1/(a2 Z²) axial damper that makes explicit schemes unstable when the
@@ -25,8 +25,8 @@ pub use exponential::ExponentialLanes;
 
 use crate::bit_rock::{BitLoad, BitMotion, BitRockLaw};
 use crate::lanes::Lanes;
-use crate::modal::Decoupled;
 use crate::process::Process;
+use crate::reduced::ReducedModel;
 use crate::sde::{
     EulerMaruyama, Interpretation, ModifiedHeun, NoiseKind, NoiseKinds, Scheme, SchemeInfo,
     SdeProblem, StageWorkspace,
@@ -36,8 +36,8 @@ use crate::sde::{
 /// dX = f(t, X) dt + g(t, X) dW for the generic schemes.
 #[derive(Debug, Clone, Copy)]
 pub struct StochasticDrillString<'a, L: BitRockLaw + ?Sized, P: Process + ?Sized> {
-    /// The decoupled reduced model.
-    pub model: &'a Decoupled,
+    /// The reduced model.
+    pub model: &'a ReducedModel,
     /// The bit–rock law; its cutting coefficient is scaled by A4(t)/a4.
     pub law: &'a L,
     /// The process H.
@@ -46,13 +46,11 @@ pub struct StochasticDrillString<'a, L: BitRockLaw + ?Sized, P: Process + ?Sized
     pub cutting_ratio: f64,
     /// The offset h of Eq (4.2), `process.h()`.
     pub offset: f64,
-    /// Top speed Ω, rad/s.
-    pub top_speed: f64,
 }
 
 impl<L: BitRockLaw + ?Sized, P: Process + ?Sized> StochasticDrillString<'_, L, P> {
-    /// Number of modes n; the state has 2n + 1 entries.
-    pub fn modes(&self) -> usize {
+    /// Number of entries of the model state ξ; the SDE state has one more (H).
+    pub fn states(&self) -> usize {
         self.model.len()
     }
 
@@ -62,53 +60,27 @@ impl<L: BitRockLaw + ?Sized, P: Process + ?Sized> StochasticDrillString<'_, L, P
         let s = self.offset + h_value;
         self.cutting_ratio * s * s
     }
-
-    /// Bit motion from modal displacements and velocities.
-    #[inline]
-    pub fn motion(&self, eta: &[f64], eta_dot: &[f64]) -> BitMotion {
-        BitMotion {
-            axial_speed: dot(&self.model.bit_axial, eta_dot),
-            angular_speed: dot(&self.model.bit_torsion, eta_dot),
-            angle: dot(&self.model.bit_torsion, eta),
-        }
-    }
-}
-
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 impl<L: BitRockLaw + ?Sized, P: Process + ?Sized> SdeProblem for StochasticDrillString<'_, L, P> {
     fn dim(&self) -> usize {
-        2 * self.modes() + 1
+        self.states() + 1
     }
 
     fn drift_inplace(&self, t: f64, x: &[f64], out: &mut [f64]) {
-        let n = self.modes();
-        let (eta, rest) = x.split_at(n);
-        let (eta_dot, h) = rest.split_at(n);
-        let motion = self.motion(eta, eta_dot);
+        let n = self.states();
+        let (xi, h) = x.split_at(n);
+        let motion = self.model.bit_motion(xi);
         let load = self.law.load(&motion, self.cutting_factor(h[0]));
-        let m = self.model;
-        let om = self.top_speed;
-        out[..n].copy_from_slice(eta_dot);
-        for i in 0..n {
-            out[n + i] = -m.damping[i] * eta_dot[i]
-                - m.stiffness[i] * eta[i]
-                - m.top_damping[i] * om
-                - m.top_stiffness[i] * om * t
-                - load.axial_force * m.bit_axial[i]
-                - load.torque * m.bit_torsion[i];
-        }
-        out[2 * n] = self.process.drift(h[0], motion.angular_speed);
+        self.model.drift_inplace(t, xi, &load, &mut out[..n]);
+        out[n] = self.process.drift(h[0], motion.angular_speed);
     }
 
     fn diffusion_inplace(&self, _t: f64, x: &[f64], out: &mut [f64]) {
-        let n = self.modes();
+        let n = self.states();
         out.fill(0.0);
-        let w = dot(&self.model.bit_torsion, &x[n..2 * n]);
-        out[2 * n] = self.process.diffusion(x[2 * n], w);
+        let w = self.model.bit_motion(&x[..n]).angular_speed;
+        out[n] = self.process.diffusion(x[n], w);
     }
 
     fn interpretation(&self) -> Interpretation {
@@ -171,12 +143,12 @@ impl SchemeChoice {
     }
 }
 
-/// One sample's evolving state: the SDE state X = [η, η̇, H] and the last bit load.
+/// One sample's evolving state: the SDE state X = [ξ, H] and the last bit load.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SampleState {
     /// Time, s.
     pub time: f64,
-    /// [η, η̇, H].
+    /// [ξ, H].
     pub x: Vec<f64>,
     /// The bit motion at `time`.
     pub motion: BitMotion,
@@ -294,7 +266,7 @@ impl<L: BitRockLaw + ?Sized, P: Process + ?Sized> Lockstep<1> for ExplicitSample
             bit_speed: state.motion.angular_speed.into(),
             bit_axial_speed: state.motion.axial_speed.into(),
             torque_on_bit: state.load.torque.into(),
-            process_value: state.x[2 * self.sys.modes()].into(),
+            process_value: state.x[self.sys.states()].into(),
         }
     }
 }
@@ -322,7 +294,7 @@ pub fn load_of<L: BitRockLaw + ?Sized, P: Process + ?Sized>(
     sys: &StochasticDrillString<'_, L, P>,
     x: &[f64],
 ) -> (BitMotion, BitLoad) {
-    let n = sys.modes();
-    let motion = sys.motion(&x[..n], &x[n..2 * n]);
-    (motion, sys.law.load(&motion, sys.cutting_factor(x[2 * n])))
+    let n = sys.states();
+    let motion = sys.model.bit_motion(&x[..n]);
+    (motion, sys.law.load(&motion, sys.cutting_factor(x[n])))
 }
