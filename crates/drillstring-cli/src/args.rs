@@ -15,8 +15,19 @@ pub struct BadInput(pub String);
 
 /// Whether an error is the user's input (exit code 2) rather than a failed run (exit code 1).
 pub fn is_bad_input(err: &anyhow::Error) -> bool {
-    err.chain()
-        .any(|e| e.is::<BadInput>() || e.is::<ConfigError>() || e.is::<StudyError>())
+    use drillstring::ensemble::EnsembleError;
+    use drillstring::simulate::{ModelError, SimulationError};
+    err.chain().any(|e| {
+        e.is::<BadInput>()
+            || e.is::<ConfigError>()
+            || e.is::<StudyError>()
+            || e.is::<ModelError>()
+            || e.is::<drillstring::resources::MemoryError>()
+            || e.downcast_ref::<SimulationError>()
+                .is_some_and(SimulationError::is_bad_input)
+            || e.downcast_ref::<EnsembleError>()
+                .is_some_and(EnsembleError::is_bad_input)
+    })
 }
 
 /// Simulate the coupled axial–torsional vibration of a drill-string (stick-slip),

@@ -28,7 +28,7 @@ fn peak_rss_mib() -> Option<f64> {
 
 fn deterministic(label: &str, toml: &str, repeats: u64) {
     let case = Case::from_toml(toml).expect("benchmark case");
-    let model = Model::new(&case);
+    let model = Model::new(&case).unwrap();
     let mut times = Vec::new();
     let mut steps = 0;
     for _ in 0..repeats {

@@ -48,11 +48,35 @@ pub enum ConfigError {
 }
 
 /// A number, or a string with a unit.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(untagged)]
+#[derive(Debug, Clone)]
 enum RawQuantity {
     Number(f64),
     Text(String),
+}
+
+impl<'de> Deserialize<'de> for RawQuantity {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct Quantity;
+        impl serde::de::Visitor<'_> for Quantity {
+            type Value = RawQuantity;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a number, or a string with a unit such as \"100 kN\"")
+            }
+            fn visit_f64<E>(self, v: f64) -> Result<RawQuantity, E> {
+                Ok(RawQuantity::Number(v))
+            }
+            fn visit_i64<E>(self, v: i64) -> Result<RawQuantity, E> {
+                Ok(RawQuantity::Number(v as f64))
+            }
+            fn visit_u64<E>(self, v: u64) -> Result<RawQuantity, E> {
+                Ok(RawQuantity::Number(v as f64))
+            }
+            fn visit_str<E>(self, v: &str) -> Result<RawQuantity, E> {
+                Ok(RawQuantity::Text(v.to_string()))
+            }
+        }
+        deserializer.deserialize_any(Quantity)
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -65,6 +89,13 @@ struct RawCase {
     bit_rock: RawBitRock,
     simulation: RawSimulation,
     stochastic: RawStochastic,
+    resources: RawResources,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawResources {
+    memory_limit: RawQuantity,
 }
 
 #[derive(Debug, Deserialize)]
@@ -303,6 +334,9 @@ pub enum BitRockSettings {
     },
 }
 
+/// Samples a steady-state window must hold (window / output interval).
+pub const MIN_WINDOW_SAMPLES: f64 = 64.0;
+
 /// The law names accepted by `bit_rock.law`.
 pub const LAW_NAMES: [&str; 3] = ["tucker-wang", "model-2", "rig-1dof"];
 
@@ -407,6 +441,15 @@ pub struct Case {
     pub simulation: SimulationOptions,
     /// Stochastic settings.
     pub stochastic: StochasticOptions,
+    /// What a run may use.
+    pub resources: Resources,
+}
+
+/// Limits on what a run may use.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Resources {
+    /// Memory a run may allocate, bytes; larger runs are refused before they start.
+    pub memory_limit: f64,
 }
 
 impl Default for Case {
@@ -657,7 +700,7 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
     let damping = Damping {
         alpha: Check {
             key: "damping.alpha",
-            value: q("damping.alpha", &raw.damping.alpha, D::Dimensionless)?,
+            value: q("damping.alpha", &raw.damping.alpha, D::InverseTime)?,
             unit: "1/s",
         }
         .non_negative()?,
@@ -691,6 +734,26 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
             D::Speed,
         )?,
     };
+    // The hook carries the string's weight less W̄ob: at or above the weight the hook would have
+    // to push the string down, which no rig does and the prestress of Section 3.2 cannot hold.
+    let weight: f64 = sections
+        .iter()
+        .map(|s| {
+            let area =
+                std::f64::consts::PI / 4.0 * (s.outer_diameter.powi(2) - s.inner_diameter.powi(2));
+            s.density * gravity * area * s.length
+        })
+        .sum();
+    if operation.weight_on_bit > 0.0 && operation.weight_on_bit >= weight {
+        return Err(ConfigError::Range {
+            key: "operation.weight_on_bit".to_string(),
+            value: format!("{:.1} kN", operation.weight_on_bit / 1e3),
+            range: format!(
+                "must be below the string's weight, {:.1} kN (the hook load would be negative)",
+                weight / 1e3
+            ),
+        });
+    }
 
     let kind = match raw.model.kind.as_str() {
         "reduced" => ModelKind::Reduced,
@@ -735,9 +798,9 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
             let k = |f: &str| format!("bit_rock.tucker_wang.{f}");
             BitRockSettings::TuckerWang {
                 a1: q(&k("a1"), &t.a1, D::Speed)?,
-                a2: pos(&k("a2"), &t.a2, D::Dimensionless)?,
-                a3: q(&k("a3"), &t.a3, D::Dimensionless)?,
-                a4: q(&k("a4"), &t.a4, D::Dimensionless)?,
+                a2: pos(&k("a2"), &t.a2, D::SpeedPerForce)?,
+                a3: q(&k("a3"), &t.a3, D::LengthPerAngle)?,
+                a4: q(&k("a4"), &t.a4, D::ForceAngle)?,
                 a5: q(&k("a5"), &t.a5, D::Torque)?,
                 epsilon: pos(&k("epsilon"), &t.epsilon, D::AngularSpeed)?,
             }
@@ -752,10 +815,10 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
                     unit: "",
                 }
                 .non_negative()?,
-                alpha1: q(&k("alpha1"), &m.alpha1, D::Dimensionless)?,
+                alpha1: q(&k("alpha1"), &m.alpha1, D::TimePerAngle)?,
                 alpha2: Check {
                     key: &k("alpha2"),
-                    value: q(&k("alpha2"), &m.alpha2, D::Dimensionless)?,
+                    value: q(&k("alpha2"), &m.alpha2, D::TimeSquaredPerAngleSquared)?,
                     unit: "s^2/rad^2",
                 }
                 .non_negative()?,
@@ -766,11 +829,11 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
             let k = |f: &str| format!("bit_rock.rig_1dof.{f}");
             BitRockSettings::Rig1Dof {
                 b0: q(&k("b0"), &r.b0, D::Length)?,
-                b1: pos(&k("b1"), &r.b1, D::Dimensionless)?,
+                b1: pos(&k("b1"), &r.b1, D::TimePerAngle)?,
                 b2: q(&k("b2"), &r.b2, D::Dimensionless)?,
                 b3: Check {
                     key: &k("b3"),
-                    value: q(&k("b3"), &r.b3, D::Dimensionless)?,
+                    value: q(&k("b3"), &r.b3, D::TimeSquaredPerAngleSquared)?,
                     unit: "s^2/rad^2",
                 }
                 .non_negative()?,
@@ -790,11 +853,16 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
             range: format!("must not exceed simulation.duration = {duration} s"),
         });
     }
-    if output_interval > window {
+    // Spectra and extremes of the window need samples: 64 per window at the least.
+    if output_interval * MIN_WINDOW_SAMPLES > window * (1.0 + 1e-12) {
         return Err(ConfigError::Range {
             key: "simulation.output_interval".to_string(),
             value: format_value(output_interval, "s"),
-            range: format!("must not exceed simulation.window = {window} s"),
+            range: format!(
+                "must be at most simulation.window / {MIN_WINDOW_SAMPLES} = {} s, so that the \
+                 window holds {MIN_WINDOW_SAMPLES} samples for its spectrum",
+                window / MIN_WINDOW_SAMPLES
+            ),
         });
     }
     let simulation = SimulationOptions {
@@ -826,8 +894,8 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
 
     let st = &raw.stochastic;
     let ou = {
-        let b1 = pos("stochastic.ou.b1", &st.ou.b1, D::Dimensionless)?;
-        let b2 = q("stochastic.ou.b2", &st.ou.b2, D::Dimensionless)?;
+        let b1 = pos("stochastic.ou.b1", &st.ou.b1, D::InverseTime)?;
+        let b2 = q("stochastic.ou.b2", &st.ou.b2, D::InverseSqrtTime)?;
         let limit = (2.0 * b1).sqrt();
         if !(b2 > 0.0 && b2 < limit) {
             return Err(ConfigError::Range {
@@ -839,8 +907,12 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
         ProcessSettings::OrnsteinUhlenbeck { b1, b2 }
     };
     let cp = {
-        let nu1 = pos("stochastic.cp.nu1", &st.cp.nu1, D::Dimensionless)?;
-        let nu2 = q("stochastic.cp.nu2", &st.cp.nu2, D::Dimensionless)?;
+        let nu1 = pos(
+            "stochastic.cp.nu1",
+            &st.cp.nu1,
+            D::TimeSquaredPerAngleSquared,
+        )?;
+        let nu2 = q("stochastic.cp.nu2", &st.cp.nu2, D::TimePerAngle)?;
         let limit = (2.0 * nu1).sqrt();
         if !(nu2 > 0.0 && nu2 < limit) {
             return Err(ConfigError::Range {
@@ -862,6 +934,13 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
     let dt = pos("stochastic.dt", &st.dt, D::Time)?;
     let sto_duration = pos("stochastic.duration", &st.duration, D::Time)?;
     let sto_output = pos("stochastic.output_interval", &st.output_interval, D::Time)?;
+    if dt > sto_duration {
+        return Err(ConfigError::Range {
+            key: "stochastic.dt".to_string(),
+            value: format_value(dt, "s"),
+            range: format!("must be > 0 and ≤ stochastic.duration = {sto_duration} s"),
+        });
+    }
     if sto_output < dt || sto_output > sto_duration {
         return Err(ConfigError::Range {
             key: "stochastic.output_interval".to_string(),
@@ -871,12 +950,22 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
             ),
         });
     }
-    if dt > sto_duration {
-        return Err(ConfigError::Range {
-            key: "stochastic.dt".to_string(),
-            value: format_value(dt, "s"),
-            range: format!("must be > 0 and ≤ stochastic.duration = {sto_duration} s"),
-        });
+    // The SDE takes whole steps: a duration or output interval that is not a whole number of
+    // steps would silently change the run's length or sampling.
+    for (key, value) in [
+        ("stochastic.duration", sto_duration),
+        ("stochastic.output_interval", sto_output),
+    ] {
+        let steps = value / dt;
+        if (steps - steps.round()).abs() > 1e-6 + 1e-9 * steps {
+            return Err(ConfigError::Range {
+                key: key.to_string(),
+                value: format_value(value, "s"),
+                range: format!(
+                    "must be a whole number of steps stochastic.dt = {dt} s ({steps:.4} steps)"
+                ),
+            });
+        }
     }
     let stochastic = StochasticOptions {
         process,
@@ -904,10 +993,33 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
         }
         .non_negative()?,
         duration: sto_duration,
-        a4m: pos("stochastic.a4m", &st.a4m, D::Dimensionless)?,
+        a4m: pos("stochastic.a4m", &st.a4m, D::ForceAngle)?,
+    };
+
+    if !matches!(bit_rock, BitRockSettings::TuckerWang { .. })
+        && Some(stochastic.a4m) != default_quantity("stochastic", "a4m")
+    {
+        return Err(ConfigError::Range {
+            key: "stochastic.a4m".to_string(),
+            value: format_value(stochastic.a4m, "N rad"),
+            range: format!(
+                "is Tucker–Wang's mean a4 (Eq 4.2); with bit_rock.law = \"{}\" the random factor \
+                 (h + H)² scales the law's own cutting coefficient: leave stochastic.a4m out",
+                bit_rock.name()
+            ),
+        });
+    }
+
+    let resources = Resources {
+        memory_limit: pos(
+            "resources.memory_limit",
+            &raw.resources.memory_limit,
+            D::Memory,
+        )?,
     };
 
     Ok(Case {
+        resources,
         sections,
         gravity,
         damping,
@@ -917,6 +1029,12 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
         simulation,
         stochastic,
     })
+}
+
+/// A plain number of the embedded default case, `[section] key`.
+fn default_quantity(section: &str, key: &str) -> Option<f64> {
+    let table: toml::Table = DEFAULT_CASE_TOML.parse().ok()?;
+    table.get(section)?.get(key)?.as_float()
 }
 
 /// An unknown name for a key that takes one of a few names.
@@ -1082,6 +1200,75 @@ mod tests {
             assert!(msg.contains(&format!("`{key}`")), "{msg} should name {key}");
             assert!(msg.contains(range), "{msg} should contain {range}");
         }
+    }
+
+    #[test]
+    fn a_quantity_of_the_wrong_type_says_what_is_expected() {
+        let msg = error_of("[operation]\nweight_on_bit = [1, 2]\n");
+        assert!(msg.contains("`operation.weight_on_bit`"), "{msg}");
+        assert!(msg.contains("a number, or a string with a unit"), "{msg}");
+        assert!(!msg.contains("untagged"), "{msg}");
+    }
+
+    #[test]
+    fn a_step_longer_than_the_run_blames_the_step() {
+        let msg = error_of("[stochastic]\ndt = 300\nduration = 250");
+        assert!(msg.contains("`stochastic.dt`"), "{msg}");
+    }
+
+    #[test]
+    fn a_run_that_is_not_a_whole_number_of_steps_is_refused() {
+        let msg = error_of("[stochastic]\ndt = 0.0003\nduration = 250");
+        assert!(
+            msg.contains("`stochastic.duration`") && msg.contains("whole number"),
+            "{msg}"
+        );
+        let msg = error_of("[stochastic]\ndt = 0.0005\noutput_interval = 0.0012");
+        assert!(msg.contains("`stochastic.output_interval`"), "{msg}");
+    }
+
+    #[test]
+    fn dimensional_coefficients_accept_their_units() {
+        let case = Case::from_toml(
+            "[damping]\nalpha = \"0.1 1/s\"\nbeta = \"8e-5 s\"\n\
+             [bit_rock.tucker_wang]\na2 = \"5.672e-8 m/(N s)\"\na3 = \"1.374e-4 m/rad\"\n\
+             a4 = \"9.537e6 N rad\"\n[stochastic]\na4m = \"9.537 kN rad\"\n\
+             [stochastic.ou]\nb1 = \"1 1/s\"\nb2 = \"0.05 1/sqrt(s)\"\n\
+             [stochastic.cp]\nnu1 = \"0.01 s^2/rad^2\"\nnu2 = \"0.005 s/rad\"",
+        )
+        .unwrap();
+        assert_eq!(case, {
+            let mut d = Case::default();
+            d.stochastic.a4m = 9537.0;
+            d
+        });
+        let msg = error_of("[damping]\nalpha = \"0.1 s\"");
+        assert!(
+            msg.contains("`damping.alpha`") && msg.contains("1/s"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn a_weight_on_bit_at_or_above_the_string_weight_is_refused_with_both_numbers() {
+        // The default string weighs 855.5 kN in air.
+        let msg = error_of("[operation]\nweight_on_bit = \"1300 kN\"");
+        assert!(msg.contains("`operation.weight_on_bit`"), "{msg}");
+        assert!(
+            msg.contains("1300.0 kN") && msg.contains("855.5 kN"),
+            "{msg}"
+        );
+        assert!(Case::from_toml("[operation]\nweight_on_bit = \"850 kN\"").is_ok());
+    }
+
+    #[test]
+    fn a4m_with_another_law_is_refused() {
+        let msg = error_of("[bit_rock]\nlaw = \"model-2\"\n[stochastic]\na4m = 5e6");
+        assert!(
+            msg.contains("`stochastic.a4m`") && msg.contains("model-2"),
+            "{msg}"
+        );
+        assert!(Case::from_toml("[bit_rock]\nlaw = \"model-2\"").is_ok());
     }
 
     #[test]

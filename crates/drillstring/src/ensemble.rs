@@ -18,8 +18,9 @@ use crate::lanes::avx512::F64x16;
 use crate::lanes::{Lanes, Mask, Vector};
 use crate::process::{CoupledProcess, OrnsteinUhlenbeck, Process, ProcessError, presimulate};
 use crate::reduced::ReducedModel;
+use crate::resources::{self, MemoryError};
 use crate::rng::{LaneNoise, NoiseStream};
-use crate::simulate::{Model, tolerances};
+use crate::simulate::{Model, ModelError, ModelWarning, tolerances};
 use crate::stats::{self, Ecdf, Moments};
 use crate::stochastic::{
     ExplicitSample, ExplicitScheme, ExponentialLanes, LaneObservation, Lockstep, SampleState,
@@ -44,6 +45,19 @@ pub enum EnsembleError {
     /// The case's scheme name is unknown.
     #[error("unknown SDE scheme \"{0}\"")]
     Scheme(String),
+    /// The case cannot be modelled.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The ensemble would not fit in the memory the case allows.
+    #[error(transparent)]
+    Memory(#[from] MemoryError),
+}
+
+impl EnsembleError {
+    /// Whether the case is to blame (rather than a failed warm-up).
+    pub fn is_bad_input(&self) -> bool {
+        !matches!(self, EnsembleError::Warmup(_))
+    }
 }
 
 /// How a sample ended.
@@ -167,6 +181,8 @@ pub struct MonteCarlo {
     pub deterministic_bit_speed: Vec<f64>,
     /// S_ss of the deterministic continuation over the same window, %.
     pub deterministic_severity_pct: f64,
+    /// States outside the model's validity that the case reaches.
+    pub warnings: Vec<ModelWarning>,
 }
 
 impl MonteCarlo {
@@ -176,7 +192,8 @@ impl MonteCarlo {
         let st = &case.stochastic;
         let scheme = SchemeChoice::from_name(&st.scheme)
             .ok_or_else(|| EnsembleError::Scheme(st.scheme.clone()))?;
-        let built = Model::new(case);
+        resources::check_ensemble(case, case.stochastic.samples as u64)?;
+        let built = Model::new(case)?;
         let mut system = built.reduced_system();
         let model = system.model().clone();
         let y0 = system.initial_state(case.operation.initial_axial_speed);
@@ -228,6 +245,7 @@ impl MonteCarlo {
             start_state,
             deterministic_bit_speed,
             deterministic_severity_pct,
+            warnings: built.warnings.clone(),
         })
     }
 
@@ -1090,14 +1108,23 @@ mod tests {
         }
     }
 
+    /// The dissertation prints the ensemble numbers of Section 4.3.2 as integers (mean S_ss
+    /// "123–128 %", CoV "2–3 %"): compare at that precision, over 512 samples per process, enough
+    /// that the sampling error of the mean (≈ 0.14 points) and of the CoV (≈ 0.08 points) is small
+    /// against the bands.
+    const SAMPLES: u64 = 512;
+
+    fn rounds_into(value: f64, band: std::ops::RangeInclusive<f64>) -> bool {
+        band.contains(&value.round())
+    }
+
     #[test]
     fn stochastic_stick_slip_at_100_kn_matches_section_4_3_2() {
         let ou = study("", "ou");
         let cp = study("", "cp");
-        let n = 24;
         let (ou_s, cp_s) = (
-            run_samples(&ou, 0..n, &|| {}),
-            run_samples(&cp, 0..n, &|| {}),
+            run_samples(&ou, 0..SAMPLES, &|| {}),
+            run_samples(&cp, 0..SAMPLES, &|| {}),
         );
         let (a, b) = (
             EnsembleStatistics::new(&ou_s, &ou.output_times()),
@@ -1109,25 +1136,16 @@ mod tests {
             a.failures,
             b.failures
         );
-        assert!(
-            (121.0..=130.0).contains(&a.severity.mean),
-            "OU {:?}",
-            a.severity
-        );
-        assert!(
-            (123.0..=132.0).contains(&b.severity.mean),
-            "CP {:?}",
-            b.severity
-        );
-        assert!(b.severity.mean > a.severity.mean);
         for s in [&a.severity, &b.severity] {
-            assert!((1.5..=3.5).contains(&s.cov_pct), "{s:?}");
+            assert!(rounds_into(s.mean, 123.0..=128.0), "{s:?}");
+            assert!(rounds_into(s.cov_pct, 2.0..=3.0), "{s:?}");
             assert!(
                 s.min > ou.deterministic_severity_pct,
                 "{s:?} vs {}",
                 ou.deterministic_severity_pct
             );
         }
+        assert!(b.severity.mean > a.severity.mean, "CP above OU");
         assert!((ou.deterministic_severity_pct - 112.0).abs() < 2.0);
         assert!(!a.any_axial_reversal && !b.any_axial_reversal);
         // E[A4] = a4m along the run (Eq 4.3): the time-averaged ensemble mean of A4.
@@ -1140,20 +1158,35 @@ mod tests {
     fn uncertainty_triggers_stick_slip_at_68_kn() {
         let toml = "[operation]\nweight_on_bit = \"68 kN\"";
         let (ou, cp) = (study(toml, "ou"), study(toml, "cp"));
-        let n = 24;
-        let a = EnsembleStatistics::new(&run_samples(&ou, 0..n, &|| {}), &ou.output_times());
-        let b = EnsembleStatistics::new(&run_samples(&cp, 0..n, &|| {}), &cp.output_times());
+        let a = EnsembleStatistics::new(&run_samples(&ou, 0..SAMPLES, &|| {}), &ou.output_times());
+        let b = EnsembleStatistics::new(&run_samples(&cp, 0..SAMPLES, &|| {}), &cp.output_times());
         assert!(ou.deterministic_severity_pct < 5.0);
         for s in [&a.severity, &b.severity] {
+            // "far above the deterministic ≈ 0", CoV "15–18 %".
             assert!(s.mean >= 30.0, "{s:?}");
-            assert!((10.0..=22.0).contains(&s.cov_pct), "{s:?}");
+            assert!(rounds_into(s.cov_pct, 15.0..=18.0), "{s:?}");
         }
         assert!(
             (a.severity.mean - b.severity.mean).abs() < 3.0,
-            "{:?} vs {:?}",
+            "OU ≈ CP: {:?} vs {:?}",
             a.severity,
             b.severity
         );
+    }
+
+    #[test]
+    fn the_warm_up_integrates_with_the_bit_turning_backwards() {
+        // At 360 kN the deterministic warm-up sticks and reverses in every cycle.
+        let mc = study("[stochastic]\nduration = 20\nwarmup = 100", "cp");
+        let heavy = study(
+            "[operation]\nweight_on_bit = \"360 kN\"\n[stochastic]\nduration = 20\nwarmup = 100",
+            "cp",
+        );
+        for m in [&mc, &heavy] {
+            let samples = run_samples(m, 0..16, &|| {});
+            assert!(samples.iter().all(SampleResult::completed));
+        }
+        assert!(heavy.deterministic_bit_speed.iter().any(|&w| w < 0.0));
     }
 
     #[test]

@@ -104,6 +104,31 @@ impl Element {
     }
 }
 
+/// Why the string cannot be modelled.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FeError {
+    /// An element quantity overflowed, underflowed or vanished in double precision.
+    #[error(
+        "string.section[{section}]: the element {quantity} is {value:e}, which double precision \
+         cannot hold as a positive number (check the section's length, diameters, modulus and \
+         density)"
+    )]
+    Element {
+        /// Section index (0-based, as in the case file's keys).
+        section: usize,
+        /// Which quantity.
+        quantity: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// The static problem of Section 3.2 has no unique solution.
+    #[error(
+        "the static prestress problem (Section 3.2) is singular: the string's stiffness matrix is \
+         not positive definite"
+    )]
+    Prestress,
+}
+
 /// The discretized string: elements, node positions and the assembled matrices.
 #[derive(Debug, Clone)]
 pub struct FeModel {
@@ -121,11 +146,49 @@ pub struct FeModel {
     pub gravity_load: DVector<f64>,
     /// Rayleigh coefficients.
     pub rayleigh: Damping,
+    /// Gravitational acceleration, m/s².
+    pub gravity: f64,
 }
 
 impl FeModel {
-    /// Meshes the case's sections and assembles M, K_e, D and f_g.
-    pub fn new(case: &Case) -> FeModel {
+    /// Meshes the case's sections and assembles M, K_e, D and f_g. Every element's mass,
+    /// inertia, stiffnesses and wave speed must be normal positive numbers, so that nothing
+    /// downstream meets an infinity or a zero that the case file did not mean.
+    pub fn new(case: &Case) -> Result<FeModel, FeError> {
+        for (i, s) in case.sections.iter().enumerate() {
+            let el = Element::from_section(i, s);
+            let quantities = [
+                ("length", el.length),
+                ("cross-section area", el.area),
+                ("polar moment", el.polar_moment),
+                ("mass ρ A l", el.density * el.area * el.length),
+                (
+                    "polar inertia ρ I0 l",
+                    el.density * el.polar_moment * el.length,
+                ),
+                (
+                    "axial stiffness E A / l",
+                    el.youngs_modulus * el.area / el.length,
+                ),
+                (
+                    "torsional stiffness G I0 / l",
+                    el.shear_modulus * el.polar_moment / el.length,
+                ),
+                (
+                    "squared axial frequency E / (ρ l²)",
+                    el.youngs_modulus / (el.density * el.length * el.length),
+                ),
+            ];
+            for (quantity, value) in quantities {
+                if !(value.is_normal() && value > 0.0) {
+                    return Err(FeError::Element {
+                        section: i,
+                        quantity,
+                        value,
+                    });
+                }
+            }
+        }
         let elements: Vec<Element> = case
             .sections
             .iter()
@@ -157,7 +220,7 @@ impl FeModel {
             }
         }
         let damping = &mass * case.damping.alpha + &stiffness * case.damping.beta;
-        FeModel {
+        Ok(FeModel {
             elements,
             node_depth,
             mass,
@@ -165,7 +228,8 @@ impl FeModel {
             damping,
             gravity_load,
             rayleigh: case.damping,
-        }
+            gravity: case.gravity,
+        })
     }
 
     /// Number of nodes.
@@ -198,7 +262,7 @@ impl FeModel {
     /// Top rotation and bit axial displacement are fixed; the hook carries (weight − W̄ob) at the
     /// top axial DOF, so the rock carries W̄ob and only the bottom W̄ob/(ρ g A) metres are in
     /// compression. Returns displacements, element axial forces and the neutral point.
-    pub fn prestress(&self, weight_on_bit: f64) -> Prestress {
+    pub fn prestress(&self, weight_on_bit: f64) -> Result<Prestress, FeError> {
         let n = self.dofs();
         let fixed = [torsion_dof(0), axial_dof(self.bit_node())];
         let free: Vec<usize> = (0..n).filter(|d| !fixed.contains(d)).collect();
@@ -208,11 +272,9 @@ impl FeModel {
         let f = load.select_rows(&free);
         let mut displacement = DVector::zeros(n);
         // K restricted to the free DOFs is symmetric positive definite: each block is held.
-        if let Some(chol) = k.cholesky() {
-            let x = chol.solve(&f);
-            for (i, &d) in free.iter().enumerate() {
-                displacement[d] = x[i];
-            }
+        let x = k.cholesky().ok_or(FeError::Prestress)?.solve(&f);
+        for (i, &d) in free.iter().enumerate() {
+            displacement[d] = x[i];
         }
         let axial_force: Vec<f64> = self
             .elements
@@ -225,21 +287,23 @@ impl FeModel {
             })
             .collect();
         let neutral_point_depth = self.neutral_point(&axial_force);
-        Prestress {
+        Ok(Prestress {
             displacement,
             axial_force,
             neutral_point_above_bit: self.length() - neutral_point_depth,
-        }
+        })
     }
 
-    /// Depth where the axial force changes from tension to compression, by linear interpolation
-    /// between element mid-points (the force of a linear element is constant).
+    /// Depth where the axial force changes from tension to compression. A linear element's
+    /// force is its mid-element force; the true force varies along the element by its weight, so
+    /// the force at the element's top and bottom are N ± ρ g A l/2, and the zero is located
+    /// linearly between them (exact for the static bar under its own weight).
     fn neutral_point(&self, axial_force: &[f64]) -> f64 {
-        let mid = |e: usize| 0.5 * (self.node_depth[e] + self.node_depth[e + 1]);
-        for e in 1..axial_force.len() {
-            let (a, b) = (axial_force[e - 1], axial_force[e]);
-            if a > 0.0 && b <= 0.0 {
-                return mid(e - 1) + (mid(e) - mid(e - 1)) * a / (a - b);
+        for (e, el) in self.elements.iter().enumerate() {
+            let half_weight = el.gravity_load(self.gravity)[0];
+            let (top, bottom) = (axial_force[e] + half_weight, axial_force[e] - half_weight);
+            if top > 0.0 && bottom <= 0.0 {
+                return self.node_depth[e] + el.length * top / (top - bottom);
             }
         }
         if axial_force.first().is_some_and(|&f| f <= 0.0) {
@@ -289,7 +353,7 @@ mod tests {
     #[test]
     fn element_matrices_conserve_mass_and_have_rigid_modes() {
         let case = Case::default();
-        let fe = FeModel::new(&case);
+        let fe = FeModel::new(&case).unwrap();
         assert_eq!(fe.nodes(), 49);
         assert!((fe.length() - 2500.0).abs() < 1e-9);
         assert!(
@@ -315,14 +379,14 @@ mod tests {
     #[test]
     fn neutral_point_sits_wob_over_bha_weight_per_metre_above_the_bit() {
         let case = Case::default();
-        let fe = FeModel::new(&case);
+        let fe = FeModel::new(&case).unwrap();
         let bha = fe.elements.last().copied().unwrap();
         let per_metre = bha.density * case.gravity * bha.area;
         for wob in [100e3, 65e3] {
-            let p = fe.prestress(wob);
+            let p = fe.prestress(wob).unwrap();
             let expected = wob / per_metre;
             assert!(
-                (p.neutral_point_above_bit - expected).abs() < bha.length,
+                (p.neutral_point_above_bit - expected).abs() < 1e-6 * expected,
                 "neutral point {} m, expected {expected} m",
                 p.neutral_point_above_bit
             );
@@ -335,14 +399,60 @@ mod tests {
             let last = *p.axial_force.last().unwrap();
             assert!((last - (-wob + per_metre * bha.length / 2.0)).abs() < 1e-6 * wob);
         }
-        assert!((fe.prestress(100e3).neutral_point_above_bit - 68.9).abs() < 1.0);
-        assert!((fe.prestress(65e3).neutral_point_above_bit - 44.8).abs() < 1.0);
+        assert!((fe.prestress(100e3).unwrap().neutral_point_above_bit - 68.9).abs() < 1.0);
+        assert!((fe.prestress(65e3).unwrap().neutral_point_above_bit - 44.8).abs() < 1.0);
+    }
+
+    #[test]
+    fn geometric_stiffness_is_eq_3_24_entry_by_entry() {
+        // Eq (3.24) written out as printed: four matrices on the DOFs (u1, θ1, u2, θ2), with the
+        // I02 term's θ' read as θ'² (Eq 3.21, and the only form with the units of a torsional
+        // stiffness).
+        let case = Case::default();
+        let el = FeModel::new(&case).unwrap().elements[40];
+        let (e, a, i0, i02, l) = (
+            el.youngs_modulus,
+            el.area,
+            el.polar_moment,
+            el.i02,
+            el.length,
+        );
+        for (du, dt) in [(2e-4, 3e-3), (-1e-4, 5e-2), (0.0, -1e-2), (3e-3, 0.0)] {
+            let axial = [[1., 0., -1., 0.], [0.; 4], [-1., 0., 1., 0.], [0.; 4]];
+            let coupling = [
+                [0., dt, 0., -dt],
+                [dt, du, -dt, -du],
+                [0., -dt, 0., dt],
+                [-dt, -du, dt, du],
+            ];
+            let product = [
+                [0., dt * du, 0., -dt * du],
+                [dt * du, 0., -dt * du, 0.],
+                [0., -dt * du, 0., dt * du],
+                [-dt * du, 0., dt * du, 0.],
+            ];
+            let torsion = [[0.; 4], [0., 1., 0., -1.], [0.; 4], [0., -1., 0., 1.]];
+            let kg = el.geometric_stiffness(du, dt);
+            for r in 0..4 {
+                for c in 0..4 {
+                    let expected = e * a / (2.0 * l) * (3.0 * du + du * du) * axial[r][c]
+                        + e * i0 / (2.0 * l) * coupling[r][c]
+                        + e * i0 / (2.0 * l) * product[r][c]
+                        + e * i02 / (2.0 * l) * dt * dt * torsion[r][c];
+                    assert!(
+                        (kg[r][c] - expected).abs() <= 1e-12 * expected.abs().max(1e-9),
+                        "K_g[{r}][{c}] at u' = {du}, θ' = {dt}: {} vs {expected}",
+                        kg[r][c]
+                    );
+                }
+            }
+        }
     }
 
     #[test]
     fn geometric_stiffness_vanishes_without_strain() {
         let case = Case::default();
-        let el = FeModel::new(&case).elements[0];
+        let el = FeModel::new(&case).unwrap().elements[0];
         let kg = el.geometric_stiffness(0.0, 0.0);
         assert!(kg.iter().flatten().all(|&v| v == 0.0));
         let kg = el.geometric_stiffness(1e-4, 1e-3);

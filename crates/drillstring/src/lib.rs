@@ -20,6 +20,7 @@ pub mod linalg;
 pub mod modal;
 pub mod process;
 pub mod reduced;
+pub mod resources;
 pub mod rig;
 pub mod rng;
 pub mod sde;

@@ -10,6 +10,17 @@ use crate::fe::{FeModel, axial_dof, torsion_dof};
 use nalgebra::{DMatrix, DVector};
 use std::fmt;
 
+/// Why an eigenproblem could not be solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum ModalError {
+    /// The mass matrix has no Cholesky factor.
+    #[error("the {0} mass matrix is not positive definite")]
+    MassNotPositiveDefinite(&'static str),
+    /// A triangular solve met a zero or non-finite pivot.
+    #[error("the {0} eigenproblem is numerically singular")]
+    Singular(&'static str),
+}
+
 /// The linear equations of motion after the top boundary condition, Eq (3.36).
 #[derive(Debug, Clone)]
 pub struct Constrained {
@@ -53,7 +64,8 @@ impl Constrained {
             top_damping_column: column(&fe.damping),
             top_stiffness_column: column(&fe.stiffness),
             bit_axial_row: position(bit_u),
-            bit_torsion_row: position(torsion_dof(fe.bit_node())).unwrap_or(0),
+            bit_torsion_row: position(torsion_dof(fe.bit_node()))
+                .expect("the bit rotation is never constrained"),
             bit_axially_locked: lock_bit_axial,
             free,
         }
@@ -86,12 +98,19 @@ pub enum ModeKind {
     Axial,
 }
 
-impl fmt::Display for ModeKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
+impl ModeKind {
+    /// "torsional" or "axial".
+    pub fn name(self) -> &'static str {
+        match self {
             ModeKind::Torsional => "torsional",
             ModeKind::Axial => "axial",
-        })
+        }
+    }
+}
+
+impl fmt::Display for ModeKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
     }
 }
 
@@ -128,7 +147,7 @@ pub struct ModalAnalysis {
 
 impl ModalAnalysis {
     /// Solves the eigenproblem of Eq (3.38) block by block.
-    pub fn new(c: &Constrained) -> ModalAnalysis {
+    pub fn new(c: &Constrained) -> Result<ModalAnalysis, ModalError> {
         let n = c.len();
         let mut flexible = Vec::new();
         let mut rigid_axial = None;
@@ -138,7 +157,7 @@ impl ModalAnalysis {
         ] {
             let m = c.mass.select_rows(&rows).select_columns(&rows);
             let k = c.stiffness.select_rows(&rows).select_columns(&rows);
-            let (values, vectors) = generalized_symmetric_eigen(&k, &m);
+            let (values, vectors) = generalized_symmetric_eigen(&k, &m, kind.name())?;
             // Rigid modes are counted from the boundary conditions, never guessed from the size
             // of ω² (round-off scales with the largest eigenvalue, which a short stiff element
             // makes huge): the torsional block has none (the top rotation is held), the axial
@@ -171,11 +190,11 @@ impl ModalAnalysis {
         for row in c.rows_of(true) {
             rigid_torsional[row] = 1.0;
         }
-        ModalAnalysis {
+        Ok(ModalAnalysis {
             rigid_torsional,
             rigid_axial,
             flexible,
-        }
+        })
     }
 
     /// The first `count` flexible modes of a kind.
@@ -189,30 +208,35 @@ impl ModalAnalysis {
 }
 
 /// Eigenvalues (ascending) and M-orthonormal eigenvectors of K φ = ω² M φ, M positive definite:
-/// Cholesky M = L Lᵀ, then the symmetric eigenproblem of L⁻¹ K L⁻ᵀ.
-pub fn generalized_symmetric_eigen(k: &DMatrix<f64>, m: &DMatrix<f64>) -> (Vec<f64>, DMatrix<f64>) {
+/// Cholesky M = L Lᵀ, then the symmetric eigenproblem of L⁻¹ K L⁻ᵀ. `what` names the problem in
+/// errors.
+pub fn generalized_symmetric_eigen(
+    k: &DMatrix<f64>,
+    m: &DMatrix<f64>,
+    what: &'static str,
+) -> Result<(Vec<f64>, DMatrix<f64>), ModalError> {
     let n = k.nrows();
-    let Some(chol) = m.clone().cholesky() else {
-        return (Vec::new(), DMatrix::zeros(n, 0));
-    };
+    let chol = m
+        .clone()
+        .cholesky()
+        .ok_or(ModalError::MassNotPositiveDefinite(what))?;
     let l = chol.l();
-    let linv_k = l
-        .solve_lower_triangular(k)
-        .unwrap_or_else(|| DMatrix::zeros(n, n));
+    let singular = ModalError::Singular(what);
+    let linv_k = l.solve_lower_triangular(k).ok_or(singular)?;
     let c = l
         .solve_lower_triangular(&linv_k.transpose())
-        .unwrap_or_else(|| DMatrix::zeros(n, n));
+        .ok_or(singular)?;
     let c = (&c + c.transpose()) * 0.5;
     let eig = c.symmetric_eigen();
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
-    let values = order.iter().map(|&i| eig.eigenvalues[i]).collect();
+    let values: Vec<f64> = order.iter().map(|&i| eig.eigenvalues[i]).collect();
     let y = DMatrix::from_fn(n, n, |r, j| eig.eigenvectors[(r, order[j])]);
-    let vectors = l
-        .transpose()
-        .solve_upper_triangular(&y)
-        .unwrap_or_else(|| DMatrix::zeros(n, n));
-    (values, vectors)
+    let vectors = l.transpose().solve_upper_triangular(&y).ok_or(singular)?;
+    if values.iter().any(|v| !v.is_finite()) || vectors.iter().any(|v| !v.is_finite()) {
+        return Err(singular);
+    }
+    Ok((values, vectors))
 }
 
 /// The reduced-order model of Eq (3.42): ū = Φ q.
@@ -326,9 +350,9 @@ mod tests {
     ];
 
     fn default_modes() -> (Constrained, ModalAnalysis) {
-        let fe = FeModel::new(&Case::default());
+        let fe = FeModel::new(&Case::default()).unwrap();
         let c = Constrained::new(&fe, false);
-        let m = ModalAnalysis::new(&c);
+        let m = ModalAnalysis::new(&c).unwrap();
         (c, m)
     }
 
@@ -367,9 +391,9 @@ mod tests {
     fn rigid_modes_are_counted_not_guessed_for_mesh_ratios_up_to_ten_thousand() {
         for ratio in [1.0, 1e2, 1e4] {
             let (case, length) = uniform_bar_with_short_elements(ratio);
-            let fe = FeModel::new(&case);
+            let fe = FeModel::new(&case).unwrap();
             let c = Constrained::new(&fe, false);
-            let modes = ModalAnalysis::new(&c);
+            let modes = ModalAnalysis::new(&c).unwrap();
             assert!(modes.rigid_axial.is_some());
             let el = fe.elements[0];
             let (ct, ca) = (
@@ -409,7 +433,8 @@ mod tests {
              poisson_ratio = 0.29\nelements = 16\n",
         );
         let case = Case::from_toml(&text).unwrap();
-        let modes = ModalAnalysis::new(&Constrained::new(&FeModel::new(&case), false));
+        let modes =
+            ModalAnalysis::new(&Constrained::new(&FeModel::new(&case).unwrap(), false)).unwrap();
         for (i, (kind, f)) in TABLE_3_2[..3].iter().enumerate() {
             let m = &modes.flexible[i];
             assert_eq!(m.kind, *kind, "mode {}", i + 1);
@@ -441,7 +466,7 @@ mod tests {
     #[test]
     fn first_torsional_mode_is_close_to_the_pendulum_estimate() {
         let case = Case::default();
-        let fe = FeModel::new(&case);
+        let fe = FeModel::new(&case).unwrap();
         let (dp, bha) = (fe.elements[0], *fe.elements.last().unwrap());
         let k = dp.shear_modulus * dp.polar_moment / case.sections[0].length;
         let inertia = |e: &crate::fe::Element, l: f64| e.density * e.polar_moment * l;
@@ -509,8 +534,8 @@ impl Decoupled {
         top_mass_column: &DVector<f64>,
         alpha: f64,
         beta: f64,
-    ) -> Decoupled {
-        let (values, x) = generalized_symmetric_eigen(&basis.stiffness, &basis.mass);
+    ) -> Result<Decoupled, ModalError> {
+        let (values, x) = generalized_symmetric_eigen(&basis.stiffness, &basis.mass, "reduced")?;
         // The rigid axial mode, when the basis has it, is the lowest eigenvalue; it comes out at
         // round-off (±1e-11 relative) and is exactly zero.
         let rigid = basis
@@ -526,7 +551,7 @@ impl Decoupled {
         let damping = stiffness.iter().map(|&l| alpha + beta * l).collect();
         let project = |v: &DVector<f64>| (x.transpose() * v).iter().copied().collect::<Vec<f64>>();
         let top_mass = basis.phi.transpose() * top_mass_column;
-        Decoupled {
+        Ok(Decoupled {
             top_damping: project(&basis.top_damping),
             top_stiffness: project(&basis.top_stiffness),
             top_mass: project(&top_mass),
@@ -536,7 +561,7 @@ impl Decoupled {
             stiffness,
             damping,
             x,
-        }
+        })
     }
 
     /// Number of modes.

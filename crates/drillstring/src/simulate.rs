@@ -8,13 +8,92 @@
 
 use crate::bit_rock::{BitRockLaw, law_from_settings};
 use crate::config::{Case, ModelKind};
-use crate::fe::{FeModel, Prestress};
+use crate::fe::{FeError, FeModel, Prestress};
 use crate::integrate::{
     FirstOrder, IntegrationError, METHOD_NAME, SolverStats, StateSpan, Tolerances, solve,
 };
-use crate::modal::{Constrained, ModalAnalysis, ReducedBasis};
+use crate::linalg::Singular;
+use crate::modal::{Constrained, Decoupled, ModalAnalysis, ModalError, ReducedBasis};
+use crate::resources::{self, MemoryError};
 use crate::stats;
 use crate::system::{DrillString, FullSystem, Observation, ReducedSystem};
+use std::fmt;
+
+/// Why a case cannot be turned into a model: each names the cause; all come from the case.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    /// The string cannot be meshed or prestressed.
+    #[error(transparent)]
+    Fe(#[from] FeError),
+    /// The modal analysis failed.
+    #[error("modal analysis: {0}")]
+    Modal(#[from] ModalError),
+    /// The full model's mass matrix cannot be factored.
+    #[error("the full model's mass matrix is singular: {0}")]
+    Mass(Singular),
+    /// The model would not fit in the memory the case allows.
+    #[error(transparent)]
+    Memory(#[from] MemoryError),
+}
+
+/// A state outside the model's validity, reported with the results (never silently).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ModelWarning {
+    /// Compression reaches above the bottom section: the pipe there may buckle, which the
+    /// axial–torsional model does not describe.
+    NeutralPointAboveBottomSection {
+        /// Neutral point above the bit, m.
+        neutral_point_above_bit_m: f64,
+        /// The bottom section's name.
+        bottom_section: String,
+        /// Its length, m.
+        bottom_section_length_m: f64,
+    },
+    /// The law's torque twists a section beyond the shear stress at which steel pipe yields;
+    /// the model is linear elastic.
+    ShearStress {
+        /// The section's name.
+        section: String,
+        /// Largest shear stress, MPa.
+        stress_mpa: f64,
+        /// The torque producing it, N m.
+        torque_n_m: f64,
+    },
+}
+
+/// Shear stress at which the model stops being trusted, Pa: σ_y/√3 of API grade E-75 drill pipe
+/// (σ_y = 517 MPa), the weakest common grade.
+pub const YIELD_SHEAR_STRESS: f64 = 517e6 / 1.732_050_807_568_877_2;
+
+impl fmt::Display for ModelWarning {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ModelWarning::NeutralPointAboveBottomSection {
+                neutral_point_above_bit_m,
+                bottom_section,
+                bottom_section_length_m,
+            } => write!(
+                f,
+                "the neutral point is {neutral_point_above_bit_m:.1} m above the bit, above the \
+                 {bottom_section_length_m:.1} m of the bottom section \"{bottom_section}\": pipe \
+                 above it is in compression and may buckle, which this model does not describe"
+            ),
+            ModelWarning::ShearStress {
+                section,
+                stress_mpa,
+                torque_n_m,
+            } => write!(
+                f,
+                "a torque of {:.1} kN m gives section \"{section}\" a shear stress of \
+                 {stress_mpa:.0} MPa, above the {:.0} MPa at which E-75 steel pipe yields: the \
+                 linear elastic model is outside its validity",
+                torque_n_m / 1e3,
+                YIELD_SHEAR_STRESS / 1e6
+            ),
+        }
+    }
+}
 
 /// Everything derived from a case before time integration.
 #[derive(Debug)]
@@ -31,48 +110,62 @@ pub struct Model {
     pub modes: ModalAnalysis,
     /// The reduced basis with the case's n_TM, n_AM.
     pub basis: ReducedBasis,
+    /// The reduced model in its own modal coordinates.
+    pub decoupled: Decoupled,
     /// The bit–rock law at the case's W̄ob.
     pub law: Box<dyn BitRockLaw>,
+    /// States outside the model's validity that this case reaches.
+    pub warnings: Vec<ModelWarning>,
 }
 
 impl Model {
-    /// Builds the model of a validated case.
-    pub fn new(case: &Case) -> Model {
-        let fe = FeModel::new(case);
-        let prestress = fe.prestress(case.operation.weight_on_bit);
+    /// Builds the model of a validated case, refusing one that would not fit in the case's
+    /// memory limit before allocating it.
+    pub fn new(case: &Case) -> Result<Model, ModelError> {
+        resources::check_model(case)?;
+        let fe = FeModel::new(case)?;
+        let prestress = fe.prestress(case.operation.weight_on_bit)?;
         let law = law_from_settings(&case.bit_rock, case.operation.weight_on_bit);
         let constrained = Constrained::new(&fe, law.axially_locked());
-        let modes = ModalAnalysis::new(&constrained);
+        let modes = ModalAnalysis::new(&constrained)?;
         let basis = ReducedBasis::new(
             &constrained,
             &modes,
             case.model.torsional_modes,
             case.model.axial_modes,
         );
-        Model {
+        let top = crate::fe::torsion_dof(0);
+        let top_mass = nalgebra::DVector::from_iterator(
+            constrained.len(),
+            constrained.free.iter().map(|&r| fe.mass[(r, top)]),
+        );
+        let decoupled = Decoupled::new(&basis, &top_mass, fe.rayleigh.alpha, fe.rayleigh.beta)?;
+        let warnings = warnings(case, &prestress, law.as_ref());
+        Ok(Model {
             case: case.clone(),
             fe,
             prestress,
             constrained,
             modes,
             basis,
+            decoupled,
             law,
-        }
+            warnings,
+        })
     }
 
     /// The reduced system of Eq (3.42) with this model's law.
     pub fn reduced_system(&self) -> ReducedSystem<'_, dyn BitRockLaw> {
         ReducedSystem::new(
             &self.fe,
-            &self.constrained,
-            &self.basis,
+            self.decoupled.clone(),
             self.case.operation.top_speed,
             self.law.as_ref(),
         )
     }
 
     /// The full FE system, with K_g when the case asks for it.
-    pub fn full_system(&self) -> FullSystem<'_, dyn BitRockLaw> {
+    pub fn full_system(&self) -> Result<FullSystem<'_, dyn BitRockLaw>, ModelError> {
         let prestress = self
             .case
             .model
@@ -85,6 +178,62 @@ impl Model {
             self.law.as_ref(),
             prestress,
         )
+        .map_err(ModelError::Mass)
+    }
+}
+
+/// The validity checks of a case: where the neutral point sits, and the shear stress of the
+/// law's largest torque at W̄ob (at speeds up to 2 Ω) in every section.
+fn warnings(case: &Case, prestress: &Prestress, law: &dyn BitRockLaw) -> Vec<ModelWarning> {
+    let mut out = Vec::new();
+    if let Some(bottom) = case.sections.last()
+        && case.sections.len() > 1
+        && prestress.neutral_point_above_bit > bottom.length * (1.0 + 1e-9)
+    {
+        out.push(ModelWarning::NeutralPointAboveBottomSection {
+            neutral_point_above_bit_m: prestress.neutral_point_above_bit,
+            bottom_section: bottom.name.clone(),
+            bottom_section_length_m: bottom.length,
+        });
+    }
+    let om = case.operation.top_speed;
+    let torque = (1..=100)
+        .map(|k| law.torque_at_nominal_weight(om * k as f64 / 50.0).abs())
+        .filter(|t| t.is_finite())
+        .fold(0.0, f64::max);
+    for s in &case.sections {
+        let polar =
+            std::f64::consts::PI / 32.0 * (s.outer_diameter.powi(4) - s.inner_diameter.powi(4));
+        let stress = torque * s.outer_diameter / 2.0 / polar;
+        if stress > YIELD_SHEAR_STRESS {
+            out.push(ModelWarning::ShearStress {
+                section: s.name.clone(),
+                stress_mpa: stress / 1e6,
+                torque_n_m: torque,
+            });
+        }
+    }
+    out
+}
+
+/// Why a deterministic run did not produce a response.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimulationError {
+    /// The case cannot be modelled (bad input).
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The outputs would not fit in the memory the case allows (bad input).
+    #[error(transparent)]
+    Memory(#[from] MemoryError),
+    /// The integration failed (a failed run).
+    #[error(transparent)]
+    Integration(#[from] IntegrationError),
+}
+
+impl SimulationError {
+    /// Whether the case is to blame (rather than the integration).
+    pub fn is_bad_input(&self) -> bool {
+        !matches!(self, SimulationError::Integration(_))
     }
 }
 
@@ -108,22 +257,23 @@ pub struct Simulation {
 pub fn simulate(
     model: &Model,
     progress: &mut dyn FnMut(f64),
-) -> Result<Simulation, IntegrationError> {
+) -> Result<Simulation, SimulationError> {
     let case = &model.case;
-    match case.model.kind {
+    resources::check_simulation(case)?;
+    Ok(match case.model.kind {
         ModelKind::Reduced => run(
             &mut model.reduced_system(),
             case,
             ModelKind::Reduced,
             progress,
-        ),
+        )?,
         ModelKind::Full => run(
-            &mut FirstOrder::new(model.full_system()),
+            &mut FirstOrder::new(model.full_system()?),
             case,
             ModelKind::Full,
             progress,
-        ),
-    }
+        )?,
+    })
 }
 
 /// The integrator tolerances of a case.
@@ -199,6 +349,12 @@ pub struct ResponseSummary {
 /// Lowest frequency considered for the dominant peak (excludes the mean and slow drift), Hz.
 pub const MIN_DOMINANT_FREQUENCY_HZ: f64 = 0.02;
 
+/// The lowest dominant frequency a window of `window` seconds reports, Hz: a peak must repeat at
+/// least twice inside the window, and lie above [`MIN_DOMINANT_FREQUENCY_HZ`].
+pub fn lowest_resolved_frequency(window: f64) -> f64 {
+    MIN_DOMINANT_FREQUENCY_HZ.max(2.0 / window)
+}
+
 /// Summarizes the observations with t ≥ end − `window`.
 pub fn summarize(
     observations: &[Observation],
@@ -229,7 +385,7 @@ pub fn summarize(
     let min = bit_speed.iter().copied().fold(f64::INFINITY, f64::min);
     ResponseSummary {
         stick_slip_severity_pct: stats::stick_slip_severity(&bit_speed, top_speed),
-        dominant_frequency_hz: stats::dominant_frequency(&psd, MIN_DOMINANT_FREQUENCY_HZ),
+        dominant_frequency_hz: stats::dominant_frequency(&psd, lowest_resolved_frequency(window)),
         rate_of_penetration_m_per_h: stats::mean_rate_of_penetration_m_per_h(&time, &axial),
         max_bit_speed_over_top: max / top_speed,
         min_bit_speed_rad_s: min,
@@ -255,7 +411,7 @@ mod tests {
 
     fn run_case(toml: &str) -> (Simulation, ResponseSummary) {
         let case = Case::from_toml(toml).unwrap();
-        let model = Model::new(&case);
+        let model = Model::new(&case).unwrap();
         let sim = simulate(&model, &mut |_| {}).unwrap();
         let s = summarize(
             &sim.observations,
@@ -298,7 +454,7 @@ mod tests {
         let last = sim.observations.last().unwrap();
         assert!((last.bit_speed / last.top_speed - 1.0).abs() < 1e-3);
         let case = Case::from_toml("[operation]\nweight_on_bit = \"65 kN\"").unwrap();
-        let fe = crate::fe::FeModel::new(&case);
+        let fe = crate::fe::FeModel::new(&case).unwrap();
         let polar_inertia: f64 = fe
             .elements
             .iter()
@@ -355,25 +511,166 @@ mod tests {
     }
 
     #[test]
-    fn model_2_runs_with_the_bit_axially_locked() {
-        for wob in ["100 kN", "255 kN"] {
-            for kg in [false, true] {
-                let toml = format!(
-                    "[bit_rock]\nlaw = \"model-2\"\n[operation]\nweight_on_bit = \"{wob}\"\n[model]\nkind = \"full\"\ngeometric_stiffness = {kg}\n[simulation]\nduration = 40\nwindow = 20"
-                );
-                let (sim, s) = run_case(&toml);
-                assert!(
-                    sim.observations
-                        .iter()
-                        .all(|o| o.bit_axial_displacement == 0.0 && o.bit_axial_speed == 0.0)
-                );
-                assert!(s.stick_slip_severity_pct.is_finite(), "{wob}: {s:?}");
-                // The law has no axial force: the weight on bit stays W̄ob.
-                assert!(
-                    sim.observations
-                        .iter()
-                        .all(|o| o.weight_on_bit == sim.observations[0].weight_on_bit)
-                );
+    fn model_2_reproduces_section_3_6_1() {
+        // Model 2 (Eq 3.43) on the full model, bit axially locked. Linear (K_g off): the law has
+        // no axial force, so nothing moves axially. Nonlinear: K_g is the only coupling, the
+        // string moves axially by millimetres and the rotation is unaffected at 100 kN (Fig 3.7);
+        // at 255 kN a larger difference appears (Fig 3.8).
+        let run = |wob: &str, kg: bool| {
+            run_case(&format!(
+                "[bit_rock]\nlaw = \"model-2\"\n[operation]\nweight_on_bit = \"{wob}\"\n[model]\nkind = \"full\"\ngeometric_stiffness = {kg}\n[simulation]\nduration = 40\nwindow = 20"
+            ))
+        };
+        let free = Model::new(&Case::from_toml("[bit_rock]\nlaw = \"model-2\"").unwrap())
+            .unwrap()
+            .constrained
+            .free;
+        let axial_dofs = |sim: &Simulation| {
+            free.iter()
+                .zip(&sim.final_state)
+                .filter(|(d, _)| *d % 2 == 0)
+                .map(|(_, q)| q.abs())
+                .fold(0.0, f64::max)
+        };
+        let (linear, s_linear) = run("100 kN", false);
+        let (nonlinear, s_nonlinear) = run("100 kN", true);
+        assert_eq!(axial_dofs(&linear), 0.0);
+        for o in linear.observations.iter().chain(&nonlinear.observations) {
+            assert_eq!((o.bit_axial_displacement, o.bit_axial_speed), (0.0, 0.0));
+            assert_eq!(o.weight_on_bit, 100e3);
+        }
+        let moved = axial_dofs(&nonlinear);
+        assert!(
+            moved > 1e-4 && moved < 1e-2,
+            "axial motion with K_g: {moved} m"
+        );
+        let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+        assert!(
+            rel(
+                s_nonlinear.stick_slip_severity_pct,
+                s_linear.stick_slip_severity_pct
+            ) < 1e-3,
+            "{s_nonlinear:?} vs {s_linear:?}"
+        );
+        let (_, high_linear) = run("255 kN", false);
+        let (_, high_nonlinear) = run("255 kN", true);
+        assert!(
+            rel(
+                high_nonlinear.stick_slip_severity_pct,
+                high_linear.stick_slip_severity_pct
+            ) > 0.05,
+            "{high_nonlinear:?} vs {high_linear:?}"
+        );
+    }
+
+    #[test]
+    fn the_depth_of_cut_uses_the_law_s_own_epsilon() {
+        let (sim, _) = run_case(
+            "[bit_rock.tucker_wang]\nepsilon = 3\n[simulation]\nduration = 10\nwindow = 5",
+        );
+        for o in &sim.observations {
+            let w = o.bit_speed;
+            let expected = o.bit_axial_speed * w / (w * w + 9.0);
+            assert!((o.depth_of_cut - expected).abs() <= 1e-15 * expected.abs().max(1e-12));
+        }
+    }
+
+    /// The three-section string of the correctness tests (drill pipe, heavy-weight pipe, BHA):
+    /// its neutral point leaves the BHA at ≈ 294 kN.
+    const THREE_SECTIONS: &str = "[[string.section]]\nname = \"drill pipe\"\nlength = 3000\n\
+        outer_diameter = \"127 mm\"\ninner_diameter = \"108.6 mm\"\nyoungs_modulus = \"210 GPa\"\n\
+        density = 7850\npoisson_ratio = 0.29\nelements = 40\n[[string.section]]\nname = \"heavy-weight\"\n\
+        length = 150\nouter_diameter = \"127 mm\"\ninner_diameter = \"76.2 mm\"\nyoungs_modulus = \"210 GPa\"\n\
+        density = 7850\npoisson_ratio = 0.29\nelements = 6\n[[string.section]]\nname = \"BHA\"\nlength = 200\n\
+        outer_diameter = \"171.45 mm\"\ninner_diameter = \"71.44 mm\"\nyoungs_modulus = \"210 GPa\"\n\
+        density = 7850\npoisson_ratio = 0.29\nelements = 16\n";
+
+    #[test]
+    fn every_weight_on_bit_up_to_the_bha_weight_integrates() {
+        // The neutral point reaches the top of the BHA at ≈ 363 kN (default) and ≈ 294 kN
+        // (three sections); below that the bit sticks and turns backwards but every run ends.
+        let cases: [(&str, &[f64]); 2] = [
+            ("", &[150.0, 200.0, 250.0, 300.0, 362.0]),
+            (THREE_SECTIONS, &[130.0, 150.0, 200.0, 250.0, 293.0]),
+        ];
+        for (sections, loads) in cases {
+            for &wob in loads {
+                for kind in ["reduced", "full"] {
+                    let toml = format!(
+                        "{sections}[operation]\ntop_speed = \"120 rpm\"\nweight_on_bit = \"{wob} kN\"\n\
+                         [model]\nkind = \"{kind}\"\n[simulation]\nduration = 60\nwindow = 30"
+                    );
+                    let case = Case::from_toml(&toml).unwrap();
+                    let model = Model::new(&case).unwrap();
+                    assert!(model.warnings.is_empty(), "{wob} kN: {:?}", model.warnings);
+                    let sim = simulate(&model, &mut |_| {})
+                        .unwrap_or_else(|e| panic!("{wob} kN, {kind}: {e}"));
+                    assert!((sim.observations.last().unwrap().time - 60.0).abs() < 1e-9);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_neutral_point_above_the_bha_and_a_yielding_section_are_reported() {
+        let above = Case::from_toml("[operation]\nweight_on_bit = \"400 kN\"").unwrap();
+        let model = Model::new(&above).unwrap();
+        assert!(
+            matches!(
+                model.warnings[..],
+                [ModelWarning::NeutralPointAboveBottomSection { .. }]
+            ),
+            "{:?}",
+            model.warnings
+        );
+        let thin = Case::from_toml(
+            "[[string.section]]\nlength = 2250\nouter_diameter = 0.1143\ninner_diameter = 0.09718\n\
+             youngs_modulus = 2.1e11\ndensity = 7850\npoisson_ratio = 0.29\nelements = 32\n\
+             [[string.section]]\nname = \"needle\"\nlength = 250\nouter_diameter = \"1 mm\"\n\
+             inner_diameter = 0\nyoungs_modulus = 2.1e11\ndensity = 7850\npoisson_ratio = 0.29\nelements = 16\n\
+             [operation]\nweight_on_bit = \"10 kN\"",
+        )
+        .unwrap();
+        let model = Model::new(&thin).unwrap();
+        assert!(
+            model.warnings.iter().any(
+                |w| matches!(w, ModelWarning::ShearStress { section, .. } if section == "needle")
+            ),
+            "{:?}",
+            model.warnings
+        );
+        assert!(Model::new(&Case::default()).unwrap().warnings.is_empty());
+    }
+
+    #[test]
+    fn numbers_double_precision_cannot_hold_are_errors_not_panics() {
+        for (field, value) in [
+            ("density", "1e-308"),
+            ("length", "1e308"),
+            ("youngs_modulus", "1e-300"),
+        ] {
+            let mut fields = vec![
+                ("length", "1000"),
+                ("outer_diameter", "0.1"),
+                ("inner_diameter", "0.05"),
+                ("youngs_modulus", "2.1e11"),
+                ("density", "7850"),
+                ("poisson_ratio", "0.29"),
+                ("elements", "10"),
+            ];
+            for f in &mut fields {
+                if f.0 == field {
+                    f.1 = value;
+                }
+            }
+            let body: String = fields.iter().map(|(k, v)| format!("{k} = {v}\n")).collect();
+            let text = format!("[[string.section]]\n{body}[operation]\nweight_on_bit = 0");
+            match Case::from_toml(&text) {
+                Err(e) => assert!(e.to_string().contains("string.section[0]"), "{field}: {e}"),
+                Ok(case) => {
+                    let e = Model::new(&case).unwrap_err().to_string();
+                    assert!(e.contains("string.section[0]"), "{field}: {e}");
+                }
             }
         }
     }

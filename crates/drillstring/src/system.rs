@@ -11,7 +11,7 @@ use crate::bit_rock::{BitLoad, BitLoadJacobian, BitMotion, BitRockLaw};
 use crate::fe::{FeModel, torsion_dof};
 use crate::integrate::{FirstOrder, OdeSystem, SecondOrderSystem};
 use crate::linalg::{BandLu, Singular};
-use crate::modal::{Constrained, Decoupled, ReducedBasis};
+use crate::modal::{Constrained, Decoupled};
 use crate::reduced::{Iteration, ReducedModel};
 use nalgebra::DMatrix;
 
@@ -66,18 +66,10 @@ pub struct ReducedSystem<'a, L: BitRockLaw + ?Sized> {
 }
 
 impl<'a, L: BitRockLaw + ?Sized> ReducedSystem<'a, L> {
-    /// Builds Eq (3.42) from the basis; `fe` and `c` supply the top-row terms of the top torque.
-    pub fn new(
-        fe: &FeModel,
-        c: &Constrained,
-        basis: &ReducedBasis,
-        top_speed: f64,
-        law: &'a L,
-    ) -> Self {
+    /// Builds Eq (3.42) in the decoupled coordinates `decoupled`; `fe` supplies the top
+    /// element's own terms of the top torque.
+    pub fn new(fe: &FeModel, decoupled: Decoupled, top_speed: f64, law: &'a L) -> Self {
         let top = torsion_dof(0);
-        let mass_column =
-            nalgebra::DVector::from_iterator(c.len(), c.free.iter().map(|&r| fe.mass[(r, top)]));
-        let decoupled = Decoupled::new(basis, &mass_column, fe.rayleigh.alpha, fe.rayleigh.beta);
         let model = ReducedModel::prescribed_speed(
             &decoupled,
             top_speed,
@@ -242,14 +234,15 @@ pub struct FullSystem<'a, L: BitRockLaw + ?Sized> {
 }
 
 impl<'a, L: BitRockLaw + ?Sized> FullSystem<'a, L> {
-    /// Builds the full model; `prestress` (u_s over all DOFs) switches K_g on.
+    /// Builds the full model; `prestress` (u_s over all DOFs) switches K_g on. Fails when the
+    /// mass matrix cannot be factored.
     pub fn new(
         fe: &'a FeModel,
         c: &Constrained,
         top_speed: f64,
         law: &'a L,
         prestress: Option<Vec<f64>>,
-    ) -> Self {
+    ) -> Result<Self, Singular> {
         let n = c.len();
         // With K_g an element couples all four of its DOFs: three off-diagonals after removing θ_top.
         let band = 3;
@@ -267,9 +260,8 @@ impl<'a, L: BitRockLaw + ?Sized> FullSystem<'a, L> {
         };
         let mass = to_band(&c.mass);
         let mut mass_lu = mass.clone();
-        let factored = mass_lu.factor_inplace();
-        debug_assert!(factored.is_ok(), "singular mass matrix");
-        FullSystem {
+        mass_lu.factor_inplace()?;
+        Ok(FullSystem {
             fe,
             free: c.free.clone(),
             damping: to_band(&c.damping),
@@ -289,7 +281,7 @@ impl<'a, L: BitRockLaw + ?Sized> FullSystem<'a, L> {
             full: vec![0.0; fe.dofs()],
             full_force: vec![0.0; fe.dofs()],
             scratch: vec![0.0; n],
-        }
+        })
     }
 
     fn motion(&self, q: &[f64], v: &[f64]) -> BitMotion {

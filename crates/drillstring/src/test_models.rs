@@ -49,7 +49,9 @@ mod tests {
                     ModeKind::Torsional => fixed_free_torsion_hz(&case, mode),
                     ModeKind::Axial => free_free_axial_hz(&case, mode),
                 };
-                let modes = ModalAnalysis::new(&Constrained::new(&FeModel::new(&case), false));
+                let fe = FeModel::new(&case).expect("a uniform steel bar meshes");
+                let modes = ModalAnalysis::new(&Constrained::new(&fe, false))
+                    .expect("a uniform steel bar has modes");
                 let fe = modes.first_of(kind, mode)[mode - 1].frequency_hz();
                 (fe - exact).abs() / exact
             })

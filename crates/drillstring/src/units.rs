@@ -31,6 +31,26 @@ pub enum Dimension {
     Mass,
     /// Kilogram square metres.
     MomentOfInertia,
+    /// Per second (a rate: Rayleigh's α, the OU rate b1).
+    InverseTime,
+    /// Per square root of second (the OU intensity b2).
+    InverseSqrtTime,
+    /// Seconds per radian (ν2, Eq 4.17's s/rad coefficients).
+    TimePerAngle,
+    /// Square seconds per square radian (ν1, α2, b3).
+    TimeSquaredPerAngleSquared,
+    /// Newton radians (Tucker–Wang's a4).
+    ForceAngle,
+    /// Metres per newton second (Tucker–Wang's a2).
+    SpeedPerForce,
+    /// Metres per radian (Tucker–Wang's a3).
+    LengthPerAngle,
+    /// Newton metre seconds per radian (a torsional damper or impedance).
+    TorsionalDamping,
+    /// Newton metres per radian (a torsional spring or integral gain).
+    TorsionalStiffness,
+    /// Bytes of memory.
+    Memory,
     /// A pure number: no unit symbol allowed.
     Dimensionless,
 }
@@ -50,6 +70,16 @@ impl Dimension {
             Dimension::Torque => "N m",
             Dimension::Mass => "kg",
             Dimension::MomentOfInertia => "kg m^2",
+            Dimension::InverseTime => "1/s",
+            Dimension::InverseSqrtTime => "1/sqrt(s)",
+            Dimension::TimePerAngle => "s/rad",
+            Dimension::TimeSquaredPerAngleSquared => "s^2/rad^2",
+            Dimension::ForceAngle => "N rad",
+            Dimension::SpeedPerForce => "m/(N s)",
+            Dimension::LengthPerAngle => "m/rad",
+            Dimension::TorsionalDamping => "N m s/rad",
+            Dimension::TorsionalStiffness => "N m/rad",
+            Dimension::Memory => "B",
             Dimension::Dimensionless => "",
         }
     }
@@ -124,6 +154,33 @@ impl Dimension {
             ],
             Dimension::Mass => &[("kg", 1.0), ("g", 1e-3), ("t", 1e3)],
             Dimension::MomentOfInertia => &[("kg m2", 1.0), ("kg m^2", 1.0), ("kg*m^2", 1.0)],
+            Dimension::InverseTime => &[("1/s", 1.0), ("s^-1", 1.0), ("Hz", 1.0)],
+            Dimension::InverseSqrtTime => &[
+                ("1/sqrt(s)", 1.0),
+                ("1/√s", 1.0),
+                ("s^-1/2", 1.0),
+                ("s^-0.5", 1.0),
+            ],
+            Dimension::TimePerAngle => &[("s/rad", 1.0)],
+            Dimension::TimeSquaredPerAngleSquared => &[("s^2/rad^2", 1.0), ("s2/rad2", 1.0)],
+            Dimension::ForceAngle => &[("N rad", 1.0), ("N*rad", 1.0), ("kN rad", 1e3)],
+            Dimension::SpeedPerForce => &[("m/(N s)", 1.0), ("m/(N*s)", 1.0), ("m/N/s", 1.0)],
+            Dimension::LengthPerAngle => &[("m/rad", 1.0), ("mm/rad", 1e-3)],
+            Dimension::TorsionalDamping => {
+                &[("N m s/rad", 1.0), ("N*m*s/rad", 1.0), ("kN m s/rad", 1e3)]
+            }
+            Dimension::TorsionalStiffness => {
+                &[("N m/rad", 1.0), ("N*m/rad", 1.0), ("kN m/rad", 1e3)]
+            }
+            Dimension::Memory => &[
+                ("B", 1.0),
+                ("kB", 1e3),
+                ("MB", 1e6),
+                ("GB", 1e9),
+                ("KiB", 1024.0),
+                ("MiB", 1048576.0),
+                ("GiB", 1073741824.0),
+            ],
             Dimension::Dimensionless => &[],
         }
     }
@@ -250,6 +307,16 @@ fn dimension_noun(dimension: Dimension) -> &'static str {
         Dimension::Torque => "torque",
         Dimension::Mass => "mass",
         Dimension::MomentOfInertia => "moment of inertia",
+        Dimension::InverseTime => "rate (1/s)",
+        Dimension::InverseSqrtTime => "noise intensity (1/√s)",
+        Dimension::TimePerAngle => "coefficient in s/rad",
+        Dimension::TimeSquaredPerAngleSquared => "coefficient in s²/rad²",
+        Dimension::ForceAngle => "coefficient in N rad",
+        Dimension::SpeedPerForce => "coefficient in m/(N s)",
+        Dimension::LengthPerAngle => "coefficient in m/rad",
+        Dimension::TorsionalDamping => "torsional damping",
+        Dimension::TorsionalStiffness => "torsional stiffness",
+        Dimension::Memory => "memory size",
         Dimension::Dimensionless => "pure number",
     }
 }

@@ -25,7 +25,7 @@ struct Recorder<'a> {
 /// Integrates the reduced model of `case` with Radau5 at relative tolerance `rtol` and
 /// summarizes the result like `simulate` does.
 fn radau5(case: &Case, rtol: f64) -> ResponseSummary {
-    let built = Model::new(case);
+    let built = Model::new(case).expect("the case models");
     let system = built.reduced_system();
     let model: ReducedModel = system.model().clone();
     let law: &dyn BitRockLaw = built.law.as_ref();
@@ -123,7 +123,8 @@ fn radau5(case: &Case, rtol: f64) -> ResponseSummary {
 }
 
 fn ours(case: &Case) -> ResponseSummary {
-    let sim = simulate(&Model::new(case), &mut |_| {}).expect("TR-BDF2 integrates the case");
+    let sim = simulate(&Model::new(case).expect("the case models"), &mut |_| {})
+        .expect("TR-BDF2 integrates the case");
     summarize(
         &sim.observations,
         case.operation.top_speed,

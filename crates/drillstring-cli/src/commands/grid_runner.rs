@@ -263,7 +263,10 @@ pub const DETERMINISTIC_SCALARS: [&str; 6] = [
 /// One deterministic run of the point's case (Section 3.6) summarized over its window; with
 /// `keep_bit_speed` also the window's time and bit speed, for overlays.
 pub fn deterministic_outcome(case: &Case, keep_bit_speed: bool) -> Outcome {
-    let sim = match simulate(&Model::new(case), &mut |_| {}) {
+    let sim = match Model::new(case)
+        .map_err(drillstring::simulate::SimulationError::from)
+        .and_then(|model| simulate(&model, &mut |_| {}))
+    {
         Ok(sim) => sim,
         Err(e) => return Outcome::failed(&e.to_string(), &DETERMINISTIC_SCALARS),
     };

@@ -225,6 +225,9 @@ pub fn run_ensemble(
 ) -> Result<Ensemble> {
     let start = Instant::now();
     let mc = MonteCarlo::new(case, settings)?;
+    for w in &mc.warnings {
+        eprintln!("warning: {w}");
+    }
     let n = case.stochastic.samples as u64;
     let bar = progress::bar(n, &format!("{key} ensemble"), "samples", quiet);
     let loop_start = Instant::now();

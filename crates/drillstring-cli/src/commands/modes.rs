@@ -41,10 +41,11 @@ pub struct ModesReport {
 }
 
 /// The modal analysis of a case.
-pub fn analyse(case: &Case) -> (FeModel, Constrained, ModalAnalysis, ModesReport) {
-    let fe = FeModel::new(case);
+pub fn analyse(case: &Case) -> Result<(FeModel, Constrained, ModalAnalysis, ModesReport)> {
+    drillstring::resources::check_model(case)?;
+    let fe = FeModel::new(case)?;
     let constrained = Constrained::new(&fe, false);
-    let modes = ModalAnalysis::new(&constrained);
+    let modes = ModalAnalysis::new(&constrained)?;
     let (nt, na) = (case.model.torsional_modes, case.model.axial_modes);
     let mut seen = (0, 0);
     let rows = modes
@@ -71,14 +72,14 @@ pub fn analyse(case: &Case) -> (FeModel, Constrained, ModalAnalysis, ModesReport
             }
         })
         .collect();
-    let prestress = fe.prestress(case.operation.weight_on_bit);
+    let prestress = fe.prestress(case.operation.weight_on_bit)?;
     let report = ModesReport {
         modes: rows,
         neutral_point_m: prestress.neutral_point_above_bit,
         weight_on_bit_n: case.operation.weight_on_bit,
         reduced_model_modes: (nt, na),
     };
-    (fe, constrained, modes, report)
+    Ok((fe, constrained, modes, report))
 }
 
 /// Prints the modes kept by the reduced model (and the next few) like Table 3.2.
@@ -113,7 +114,7 @@ pub fn print_table(report: &ModesReport) {
 /// Runs the command.
 pub fn run(args: &ModesArgs) -> Result<()> {
     let case = Case::from_table(case_table(args.case.config.as_deref())?)?;
-    let (fe, constrained, modes, report) = analyse(&case);
+    let (fe, constrained, modes, report) = analyse(&case)?;
     if let Some(dir) = &args.out {
         ensure_dir(dir)?;
         write_data(&case, &fe, &constrained, &modes, dir)?;
@@ -136,22 +137,22 @@ pub const CONVERGENCE_LEVELS: std::ops::RangeInclusive<usize> = 10..=32;
 
 /// The 20th flexible natural frequency for each level of [`CONVERGENCE_LEVELS`] (Fig 3.5), with
 /// the relative change from the previous level, as the dissertation measures it.
-pub fn mesh_convergence(case: &Case) -> Vec<(usize, f64, f64)> {
+pub fn mesh_convergence(case: &Case) -> Result<Vec<(usize, f64, f64)>> {
     let mut rows: Vec<(usize, f64, f64)> = Vec::new();
     for k in CONVERGENCE_LEVELS {
         let mut c = case.clone();
         for s in &mut c.sections {
             s.elements = ((s.elements * k) as f64 / 16.0).round().max(1.0) as usize;
         }
-        let fe = FeModel::new(&c);
-        let modes = ModalAnalysis::new(&Constrained::new(&fe, false));
+        let fe = FeModel::new(&c)?;
+        let modes = ModalAnalysis::new(&Constrained::new(&fe, false))?;
         let Some(f20) = modes.flexible.get(19).map(|m| m.frequency_hz()) else {
             continue;
         };
         let change = rows.last().map_or(f64::NAN, |p| (f20 - p.1).abs() / f20);
         rows.push((c.sections.iter().map(|s| s.elements).sum(), f20, change));
     }
-    rows
+    Ok(rows)
 }
 
 /// Writes the mode shapes, the prestress strain and the mesh convergence into `dir` as Parquet
@@ -190,7 +191,7 @@ pub fn write_data(
     }
     table.write_parquet(&dir.join("mode_shapes.parquet"))?;
 
-    let prestress = fe.prestress(case.operation.weight_on_bit);
+    let prestress = fe.prestress(case.operation.weight_on_bit)?;
     let mid: Vec<f64> = (0..fe.elements.len())
         .map(|e| 0.5 * (depth[e] + depth[e + 1]))
         .collect();
@@ -206,7 +207,7 @@ pub fn write_data(
         .f64("axial_force_n", prestress.axial_force.clone())?
         .write_parquet(&dir.join("prestress_strain.parquet"))?;
 
-    let conv = mesh_convergence(case);
+    let conv = mesh_convergence(case)?;
     Table::new()
         .i64(
             "elements",
@@ -243,7 +244,7 @@ mod tests {
 
     #[test]
     fn the_20th_frequency_converges_like_fig_3_5() {
-        let rows = mesh_convergence(&Case::default());
+        let rows = mesh_convergence(&Case::default()).unwrap();
         let at_48 = rows
             .iter()
             .find(|r| r.0 == 48)

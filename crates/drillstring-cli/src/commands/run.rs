@@ -205,7 +205,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let mut studies = Vec::new();
 
     let modes_report = steps.run("modes (Table 3.2)", || {
-        let (fe, constrained, modal, report) = modes::analyse(&case);
+        let (fe, constrained, modal, report) = modes::analyse(&case)?;
         let dir = out.join("modes");
         ensure_dir(&dir)?;
         modes::write_data(&case, &fe, &constrained, &modal, &dir)?;

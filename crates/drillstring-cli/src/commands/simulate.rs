@@ -8,7 +8,9 @@ use crate::table::Table;
 use anyhow::Result;
 use drillstring::config::Case;
 use drillstring::integrate::SolverStats;
-use drillstring::simulate::{Model, ResponseSummary, Simulation, simulate, summarize};
+use drillstring::simulate::{
+    Model, ModelWarning, ResponseSummary, Simulation, simulate, summarize,
+};
 use drillstring::system::Observation;
 use drillstring::units::Dimension;
 use std::path::Path;
@@ -46,6 +48,8 @@ pub struct SimulationReport {
     pub absolute_tolerance: f64,
     /// Integrator work.
     pub solver_stats: SolverStats,
+    /// States outside the model's validity that the case reaches (also printed on stderr).
+    pub warnings: Vec<ModelWarning>,
     /// Wall time of the integration, s.
     pub wall_time_s: f64,
 }
@@ -98,7 +102,10 @@ pub fn apply_flags(table: &mut toml::Table, args: &SimulateArgs) -> Result<()> {
 
 /// Runs one deterministic simulation with a progress bar.
 pub fn run_case(case: &Case, quiet: bool) -> Result<(Simulation, SimulationReport)> {
-    let model = Model::new(case);
+    let model = Model::new(case)?;
+    for w in &model.warnings {
+        eprintln!("warning: {w}");
+    }
     let bar = progress::bar(
         case.simulation.duration.ceil() as u64,
         "simulating",
@@ -128,6 +135,7 @@ pub fn run_case(case: &Case, quiet: bool) -> Result<(Simulation, SimulationRepor
         geometric_stiffness: case.model.geometric_stiffness,
         law: case.bit_rock.name().to_string(),
         solver: sim.method,
+        warnings: model.warnings.clone(),
         relative_tolerance: case.simulation.relative_tolerance,
         absolute_tolerance: case.simulation.absolute_tolerance,
         solver_stats: sim.stats,

@@ -89,7 +89,7 @@ mod tests {
     #[test]
     fn simulate_writes_every_figure() {
         let case = Case::from_toml("[simulation]\nduration = 20\nwindow = 10\n").expect("case");
-        let sim = simulate(&Model::new(&case), &mut |_| {}).expect("simulation");
+        let sim = simulate(&Model::new(&case).expect("model"), &mut |_| {}).expect("simulation");
         let summary = summarize(
             &sim.observations,
             case.operation.top_speed,
@@ -151,7 +151,7 @@ mod tests {
     #[test]
     fn modes_writes_every_figure() {
         let case = Case::default();
-        let (fe, constrained, modes, _) = analyse(&case);
+        let (fe, constrained, modes, _) = analyse(&case).expect("modes");
         let dir = temp_dir("mode-figures");
         write_data(&case, &fe, &constrained, &modes, &dir).expect("data and figures");
         assert_figures(
