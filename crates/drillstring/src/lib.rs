@@ -17,6 +17,7 @@ pub mod fe;
 pub mod integrate;
 pub mod lanes;
 pub mod linalg;
+pub mod mesh;
 pub mod modal;
 pub mod process;
 pub mod rig;

@@ -472,6 +472,105 @@ pub fn fraction_below(x: &[f64], threshold: f64) -> f64 {
     x.iter().filter(|&&v| v < threshold).count() as f64 / x.len() as f64
 }
 
+/// Mean of the finite values of `x` (a time average of a signal with gaps); NaN when there are
+/// none.
+pub fn finite_mean(x: &[f64]) -> f64 {
+    let (sum, n) = x
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    if n == 0 { f64::NAN } else { sum / n as f64 }
+}
+
+/// Segment of a spectrogram of a slowly varying signal next to stick-slip (the cutting
+/// coefficient A4 of Figs 4.14 and 4.18), s: 0.05 Hz resolution, enough to place stick-slip
+/// (about 0.17 Hz) and its harmonics.
+pub const STICK_SLIP_SPECTROGRAM_SEGMENT_S: f64 = 20.0;
+/// Hop between the segments of [`stick_slip_spectrogram`], s.
+pub const STICK_SLIP_SPECTROGRAM_HOP_S: f64 = 1.0;
+
+/// The spectrogram of Figs 4.14/4.18: [`spectrogram`] of `x` (sampled at `sample_rate_hz`)
+/// with segments of [`STICK_SLIP_SPECTROGRAM_SEGMENT_S`] every [`STICK_SLIP_SPECTROGRAM_HOP_S`].
+pub fn stick_slip_spectrogram(x: &[f64], sample_rate_hz: f64) -> Spectrogram {
+    let segment = ((STICK_SLIP_SPECTROGRAM_SEGMENT_S * sample_rate_hz).round() as usize).max(2);
+    let hop = ((STICK_SLIP_SPECTROGRAM_HOP_S * sample_rate_hz).round() as usize).max(1);
+    spectrogram(x, sample_rate_hz, segment, hop)
+}
+
+/// Quantiles of y in equal-width bins of x.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BinnedQuantiles {
+    /// Bin centres, in the unit of x.
+    pub centre: Vec<f64>,
+    /// Number of (x, y) pairs in each bin.
+    pub count: Vec<usize>,
+    /// `quantiles[j][k]`: the `probabilities[j]` quantile of the y of bin k; NaN in a bin
+    /// with fewer values than the minimum asked for.
+    pub quantiles: Vec<Vec<f64>>,
+}
+
+/// Quantiles of y in `bins` equal-width bins spanning the x range of `pairs`; pairs with a
+/// non-finite value are skipped, bins with fewer than `min_per_bin` values get NaN. `pairs` is
+/// called twice (range, then binning), so a large ensemble need not be copied. Empty when the
+/// pairs span no x range.
+pub fn binned_quantiles<I: Iterator<Item = (f64, f64)>>(
+    pairs: impl Fn() -> I,
+    bins: usize,
+    min_per_bin: usize,
+    probabilities: &[f64],
+) -> BinnedQuantiles {
+    let finite = || pairs().filter(|(x, y)| x.is_finite() && y.is_finite());
+    let (lo, hi) = finite().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (x, _)| {
+        (lo.min(x), hi.max(x))
+    });
+    if bins == 0 || hi <= lo {
+        return BinnedQuantiles::default();
+    }
+    let width = (hi - lo) / bins as f64;
+    let mut values = vec![Vec::new(); bins];
+    for (x, y) in finite() {
+        let k = (((x - lo) / width) as usize).min(bins - 1);
+        values[k].push(y);
+    }
+    let mut quantiles = vec![Vec::with_capacity(bins); probabilities.len()];
+    for bin in &mut values {
+        bin.sort_by(f64::total_cmp);
+        for (q, &p) in quantiles.iter_mut().zip(probabilities) {
+            q.push(if bin.len() >= min_per_bin {
+                quantile_sorted(bin, p)
+            } else {
+                f64::NAN
+            });
+        }
+    }
+    BinnedQuantiles {
+        centre: (0..bins).map(|k| lo + (k as f64 + 0.5) * width).collect(),
+        count: values.iter().map(Vec::len).collect(),
+        quantiles,
+    }
+}
+
+/// Bit-speed bins of the stochastic bit–rock interaction graph (Figs 4.24, 4.28).
+pub const TORQUE_SPEED_BINS: usize = 60;
+/// Fewest values for a bin of that graph; sparser bins (the rare fastest speeds) are left out.
+pub const TORQUE_SPEED_MIN_PER_BIN: usize = 20;
+/// The quantiles of that graph: the median and the 95 % band.
+pub const TORQUE_SPEED_PROBABILITIES: [f64; 3] = [0.5, 0.025, 0.975];
+
+/// The stochastic bit–rock interaction graph of Figs 4.24/4.28: the median and 95 % band of the
+/// torque on bit per bit-speed bin over the `(bit speed, torque on bit)` pairs of every sample
+/// (quantiles in the order of [`TORQUE_SPEED_PROBABILITIES`]).
+pub fn torque_speed_envelope<I: Iterator<Item = (f64, f64)>>(
+    pairs: impl Fn() -> I,
+) -> BinnedQuantiles {
+    binned_quantiles(
+        pairs,
+        TORQUE_SPEED_BINS,
+        TORQUE_SPEED_MIN_PER_BIN,
+        &TORQUE_SPEED_PROBABILITIES,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -698,5 +797,51 @@ mod tests {
         assert!(mean_rate_of_penetration_m_per_h(&[1.0], &[1.0]).is_nan());
         assert_eq!(fraction_below(&[0.0, 0.05, 1.0, 2.0], 0.1), 0.5);
         assert!(fraction_below(&[], 0.1).is_nan());
+    }
+    #[test]
+    fn binned_quantiles_of_a_known_relation() {
+        // y = 2x on x = 0, 0.01, …, 9.99 plus a spread of ±1 that alternates: each unit-wide
+        // bin holds 100 values whose median is 2 × the bin centre (to within the bin's slope).
+        let xs: Vec<f64> = (0..1000).map(|i| i as f64 * 0.01).collect();
+        let pairs = || {
+            xs.iter()
+                .enumerate()
+                .map(|(i, &x)| (x, 2.0 * x + if i % 2 == 0 { 1.0 } else { -1.0 }))
+                .chain(std::iter::once((f64::NAN, 1.0)))
+        };
+        let b = binned_quantiles(pairs, 10, 50, &[0.5, 0.0, 1.0]);
+        assert_eq!(b.count, vec![100; 10]);
+        for (k, &c) in b.centre.iter().enumerate() {
+            assert!((c - (k as f64 + 0.5) * 0.999).abs() < 1e-9, "{c}");
+            assert!((b.quantiles[0][k] - 2.0 * c).abs() < 0.05, "{k}: {b:?}");
+            assert!(b.quantiles[1][k] < b.quantiles[0][k] && b.quantiles[0][k] < b.quantiles[2][k]);
+        }
+        // Too few values per bin: NaN, not a quantile of three points.
+        let sparse = binned_quantiles(pairs, 10, 101, &[0.5]);
+        assert!(sparse.quantiles[0].iter().all(|q| q.is_nan()));
+        assert_eq!(
+            binned_quantiles(|| std::iter::once((1.0, 1.0)), 10, 1, &[0.5]),
+            BinnedQuantiles::default()
+        );
+    }
+
+    #[test]
+    fn the_stick_slip_spectrogram_resolves_0_05_hz_every_second() {
+        let fs = 50.0;
+        let x: Vec<f64> = (0..(120.0 * fs) as usize)
+            .map(|i| (2.0 * PI * 0.5 * i as f64 / fs).sin())
+            .collect();
+        let sg = stick_slip_spectrogram(&x, fs);
+        assert!((sg.frequency_hz[1] - 0.05).abs() < 1e-12);
+        assert!((sg.time_s[1] - sg.time_s[0] - 1.0).abs() < 1e-12);
+        assert_eq!(sg.time_s.len(), 101);
+        let peak = sg.power[0]
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .map(|(k, _)| sg.frequency_hz[k]);
+        assert_eq!(peak, Some(0.5));
+        assert!((finite_mean(&[1.0, f64::NAN, 3.0]) - 2.0).abs() < 1e-15);
+        assert!(finite_mean(&[f64::NAN]).is_nan());
     }
 }

@@ -618,6 +618,24 @@ pub fn stable_key(kind: &str, table: &toml::Table) -> String {
     format!("{hash:016x}")
 }
 
+/// The first pair of neighbouring grid values `(x[i-1], x[i])` between which `z` reaches
+/// `level` from below (`z[i-1] < level ≤ z[i]`): on a stability map's row of constant Ω, where
+/// S_ss first reaches [`STICK_SLIP_ONSET_PCT`] as W̄ob grows. `None` when `z` stays on one side.
+pub fn first_reaching(x: &[f64], z: &[f64], level: f64) -> Option<(f64, f64)> {
+    (1..x.len().min(z.len()))
+        .find(|&i| z[i - 1] < level && z[i] >= level)
+        .map(|i| (x[i - 1], x[i]))
+}
+
+/// Where `z` first reaches `level` from below along `x`, interpolated linearly between the
+/// neighbouring grid values of [`first_reaching`]: on a stability map's row, where the contour
+/// of `level` drawn by marching squares (which interpolates along the same edge) crosses it.
+pub fn level_crossing(x: &[f64], z: &[f64], level: f64) -> Option<f64> {
+    let i = (1..x.len().min(z.len())).find(|&i| z[i - 1] < level && z[i] >= level)?;
+    let t = (level - z[i - 1]) / (z[i] - z[i - 1]);
+    Some(x[i - 1] + t * (x[i] - x[i - 1]))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -812,5 +830,17 @@ mod tests {
             stable_key("deterministic", &b)
         );
         assert_eq!(stable_key("deterministic", &a).len(), 16);
+    }
+    #[test]
+    fn crossings_of_a_level_along_a_row() {
+        let wob = [60.0, 65.0, 70.0, 75.0];
+        let severity = [0.0, 5.0, 45.0, 105.0];
+        assert_eq!(first_reaching(&wob, &severity, 10.0), Some((65.0, 70.0)));
+        assert_eq!(first_reaching(&wob, &severity, 45.0), Some((65.0, 70.0)));
+        // 50 % lies 5/60 of the way from 70 to 75 kN.
+        let at = level_crossing(&wob, &severity, 50.0).expect("crossing");
+        assert!((at - (70.0 + 5.0 * 5.0 / 60.0)).abs() < 1e-12, "{at}");
+        assert_eq!(level_crossing(&wob, &severity, 200.0), None);
+        assert_eq!(first_reaching(&wob, &[20.0, 30.0, 40.0, 50.0], 10.0), None);
     }
 }
