@@ -1,13 +1,16 @@
 //! The `drillstring` command-line program: reads case files and flags, calls the library, writes
-//! results (JSON, Parquet, CSV, PNG/SVG plots). All numerics live in the `drillstring` library.
+//! results (JSON, Parquet, CSV, PNG/SVG plots, the HTML report). All numerics live in the
+//! `drillstring` library.
 //!
 //! Exit codes: 0 success, 1 a run that failed, 2 bad input (case file, flags, data files).
 
-// Each subcommand's module is a domain noun; shared pieces sit beside them.
-mod args;
+// The arrows point one way: main → commands → {report, figures, output, input, ...} → plot,
+// table; tests/module_graph.rs fails on any import cycle.
 mod commands;
 mod figures;
+mod input;
 mod measured;
+mod outcome;
 mod output;
 mod plot;
 mod progress;
@@ -20,7 +23,7 @@ use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let cli = match args::Cli::try_parse() {
+    let cli = match commands::Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
             let code = if e.use_stderr() { 2 } else { 0 };
@@ -36,7 +39,7 @@ fn main() -> ExitCode {
             for cause in err.chain().skip(1) {
                 eprintln!("  caused by: {cause}");
             }
-            ExitCode::from(if args::is_bad_input(&err) { 2 } else { 1 })
+            ExitCode::from(if input::is_bad_input(&err) { 2 } else { 1 })
         }
     }
 }

@@ -5,7 +5,7 @@
 //! is wrong: a missing variable or column, a non-numeric or matrix-shaped variable, lengths that
 //! differ from the time vector's, a time that does not increase, a NaN or infinite sample.
 
-use crate::args::BadInput;
+use crate::input::BadInput;
 use anyhow::Result;
 use drillstring::rig::{DataSettings, RigSignals, SignalMapping};
 use matfile::{MatFile, NumericData};

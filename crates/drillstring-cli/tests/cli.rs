@@ -4,8 +4,10 @@
 use std::process::Command;
 
 fn drillstring(args: &[&str]) -> (i32, String, String) {
+    // Help is laid out for an 80-column terminal, the narrowest in common use.
     let out = Command::new(env!("CARGO_BIN_EXE_drillstring"))
         .args(args)
+        .env("COLUMNS", "80")
         .output()
         .expect("binary runs");
     (
@@ -129,5 +131,173 @@ fn simulate_writes_a_complete_run() {
         "psd.svg",
     ] {
         assert!(dir.join(file).exists(), "{file} missing");
+    }
+}
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("drillstring-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn summary(dir: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+    serde_json::from_str(&text).expect("JSON")
+}
+
+#[test]
+fn modes_out_writes_a_complete_summary() {
+    let dir = scratch("modes-out");
+    let (code, _, err) = drillstring(&["modes", "--out", dir.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let s = summary(&dir);
+    assert_eq!(s["status"], "complete");
+    assert_eq!(s["modes"][0]["type"], "torsional");
+    assert!(dir.join("mode_shapes.parquet").is_file());
+}
+
+#[test]
+fn a_folder_of_another_command_is_refused_unless_forced() {
+    let dir = scratch("owned");
+    let out = dir.to_str().unwrap();
+    let (code, _, err) = drillstring(&["modes", "--out", out]);
+    assert_eq!(code, 0, "{err}");
+    let sim = ["simulate", "--duration", "20", "--out", out];
+    let (code, _, err) = drillstring(&sim);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("drillstring modes") && err.contains("--force"),
+        "{err}"
+    );
+    assert_eq!(
+        summary(&dir)["modes"][0]["type"],
+        "torsional",
+        "modes output kept"
+    );
+    let (code, _, err) = drillstring(&[&sim[..], &["--force"]].concat());
+    assert_eq!(code, 0, "{err}");
+    assert!(!dir.join("mode_shapes.parquet").exists(), "a mixed folder");
+    assert!(dir.join("timeseries.parquet").is_file());
+    assert_eq!(summary(&dir)["status"], "complete");
+}
+
+#[test]
+fn stale_temporaries_of_dead_processes_are_cleaned() {
+    let dir = scratch("stale");
+    std::fs::create_dir_all(&dir).unwrap();
+    // No process has this id (Linux ids stay below 2²²).
+    let stale = dir.join(".envelopes.parquet.tmp-2000000000");
+    std::fs::write(&stale, "half a file").unwrap();
+    let (code, _, err) = drillstring(&[
+        "simulate",
+        "--duration",
+        "20",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!stale.exists());
+}
+
+#[test]
+fn mc_checks_its_output_folder_before_computing() {
+    // The warm-up of this case fails at once (tolerances no step can meet), so a folder
+    // checked after computing would report that failure (exit 1) instead.
+    let case = temp_case(
+        "mc-out",
+        "[simulation]\nrelative_tolerance = 1e-14\nabsolute_tolerance = 1e-300\n",
+    );
+    let file = case.with_file_name("not-a-folder");
+    std::fs::write(&file, "x").unwrap();
+    let (code, _, err) = drillstring(&[
+        "mc",
+        case.to_str().unwrap(),
+        "--samples",
+        "2",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--out") && err.contains("not a folder"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_case_file_is_positional_or_config_everywhere() {
+    let case = temp_case("positional", "[operation]\nweight_on_bit = \"65 kN\"\n");
+    let path = case.to_str().unwrap();
+    let (code, a, err) = drillstring(&["modes", path, "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let (code, b, err) = drillstring(&["modes", "--config", path, "--json"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(a, b);
+    let v: serde_json::Value = serde_json::from_str(&a).unwrap();
+    assert_eq!(v["weight_on_bit_n"], 65000.0);
+    let (code, _, err) = drillstring(&["modes", path, "--config", path]);
+    assert_eq!(code, 2, "{err}");
+}
+
+#[test]
+fn a_flag_error_names_the_flag_typed() {
+    let (code, _, err) = drillstring(&["simulate", "--rpm", "0"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--rpm 0"), "{err}");
+    let (code, _, err) = drillstring(&["mc", "--dt=-1"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--dt -1"), "{err}");
+}
+
+#[test]
+fn config_check_prints_the_resolved_case_in_si_units() {
+    let path = temp_case(
+        "check-si",
+        "[operation]\nweight_on_bit = \"68 kN\"\ntop_speed = \"120 rpm\"\n",
+    );
+    let (code, out, err) = drillstring(&["config", "--check", path.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("weight_on_bit = 68000.0"), "{out}");
+    assert!(out.contains("top_speed = 12.566"), "{out}");
+    assert!(!out.contains("kN\"") && !out.contains("rpm\""), "{out}");
+}
+
+#[test]
+fn a_shortened_window_is_said_on_stderr() {
+    let (code, out, err) = drillstring(&["simulate", "--duration", "5", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("window") && err.contains("2 s"), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["window_s"], 2.0);
+}
+
+#[test]
+fn help_is_one_line_per_example_and_says_what_drillstring_does() {
+    let (code, top, _) = drillstring(&["--help"]);
+    assert_eq!(code, 0);
+    let first = top.lines().next().unwrap_or_default();
+    assert!(first.contains("stick-slip"), "{first}");
+    for command in [
+        "run", "config", "modes", "simulate", "mc", "verify", "rig", "map", "sweep",
+    ] {
+        let (code, help, _) = drillstring(&[command, "--help"]);
+        assert_eq!(code, 0, "{command}");
+        let examples = help
+            .split("Examples:")
+            .nth(1)
+            .unwrap_or_else(|| panic!("{command} --help has no examples"));
+        let mut continued = false;
+        for line in examples.lines().filter(|l| !l.trim().is_empty()) {
+            let starts_command = line.starts_with("  drillstring ");
+            assert!(
+                starts_command != continued,
+                "{command} --help: an example breaks inside a command: {line:?}\n{help}"
+            );
+            assert!(
+                line.chars().count() <= 80,
+                "{command}: {line:?} is wider than 80 columns"
+            );
+            continued = line.ends_with('\\');
+        }
     }
 }

@@ -1,17 +1,19 @@
 //! `drillstring map`: stick-slip severity over a W̄ob × Ω grid — deterministic stability maps
 //! (Figs 3.32/3.33) or, with `--samples`, an ensemble at every point (Fig 4.31).
 
-use crate::args::{BadInput, CaseArgs, case_table, set_key};
 use crate::commands::grid_runner::{
-    GridRun, Outcome, Schedule, deterministic_outcome, run_grid, stochastic_outcome,
+    GridRun, STOCHASTIC_SCALARS, Schedule, deterministic_outcome, run_grid, stochastic_outcome,
 };
 use crate::figures;
-use crate::output::write_json;
+use crate::input::{BadInput, CaseArgs, set_key};
+use crate::outcome::Outcome;
+use crate::output::{OutputDir, SUMMARY, write_json};
 use crate::table::Table;
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 use drillstring::study::{
-    Axis, Combination, SEVERE_STICK_SLIP_PCT, STICK_SLIP_ONSET_PCT, Study, parse_grid,
+    Axis, Combination, SEVERE_STICK_SLIP_PCT, STICK_SLIP_ONSET_PCT, Study, first_reaching,
+    level_crossing, parse_grid,
 };
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
@@ -21,7 +23,7 @@ use std::path::{Path, PathBuf};
 pub struct MapArgs {
     #[command(flatten)]
     pub case: CaseArgs,
-    /// W̄ob grid in kN: start:end:count (inclusive ends) or a list, e.g. 60:120:13 or 60,70,80.
+    /// WOB grid in kN: start:end:count (inclusive ends) or a list, e.g. 60:120:13 or 60,70,80.
     #[arg(long, value_name = "GRID", default_value = "60:120:13")]
     pub wob: String,
     /// Ω grid in RPM, written like --wob.
@@ -43,7 +45,17 @@ pub struct MapArgs {
     /// into it resumes: finished points are not run again.
     #[arg(long, value_name = "DIR", default_value = "map")]
     pub out: PathBuf,
+    /// Write into DIR even if another command wrote it (its files are removed first).
+    #[arg(long)]
+    pub force: bool,
 }
+
+/// Examples shown by `--help`.
+pub const EXAMPLES: &str = "Examples:
+  drillstring map --wob 60:120:13 --rpm 60:140:9 --out map
+  drillstring map damped.toml --out map-damped
+  drillstring map --wob 60:110:11 --rpm 95.5 --samples 100 --process both \\
+      --out map-mc";
 
 /// The grid of a map in the units of its flags.
 struct Grid {
@@ -98,31 +110,36 @@ struct MapReport {
     solver_steps_per_s: Option<f64>,
     /// Steady-state window of each deterministic run, s.
     window_s: f64,
-    /// Deterministic maps, per Ω of `rpm`: the neighbouring W̄ob values (kN) between which S_ss
+    /// Deterministic maps, per Ω of `rpm`: the neighbouring WOB values (kN) between which S_ss
     /// first reaches `onset_pct` (stick-slip appears), or null when it stays on one side.
     onset_kn: Vec<Option<(f64, f64)>>,
     /// The S_ss level of the onset, %.
     onset_pct: f64,
-    /// The severe level of §3.6.4, %.
+    /// Deterministic maps, per Ω of `rpm`: the WOB (kN) where S_ss first reaches `severe_pct`,
+    /// interpolated linearly between grid values — where the map's contour crosses that Ω —
+    /// or null when it stays on one side.
+    severe_kn: Vec<Option<f64>>,
+    /// The severe level of §3.6.4 (the map's contour), %.
     severe_pct: f64,
 }
 
 /// Runs the command.
 pub fn run(args: &MapArgs) -> Result<()> {
-    let (grid, result, report) = execute(args)?;
+    let dir = OutputDir::prepare(&args.out, "map", args.force)?;
+    let (grid, result, report) = execute(args, &dir)?;
     print_summary(&grid, &result, &report, &args.out, args.samples.is_some());
     Ok(())
 }
 
-/// Runs (or resumes) the map and writes its files without the terminal summary, for
+/// Runs (or resumes) the map into `dir` and writes its files without the terminal summary, for
 /// `drillstring run`, which reads the map back from its summary.json.
-pub(crate) fn write_map(args: &MapArgs) -> Result<()> {
-    execute(args).map(|_| ())
+pub fn write_map(args: &MapArgs, dir: &OutputDir) -> Result<()> {
+    execute(args, dir).map(|_| ())
 }
 
 /// Runs (or resumes) the map and writes its files.
-fn execute(args: &MapArgs) -> Result<(Grid, GridRun, MapReport)> {
-    let mut table = case_table(args.case.config.as_deref())?;
+fn execute(args: &MapArgs, dir: &OutputDir) -> Result<(Grid, GridRun, MapReport)> {
+    let mut table = args.case.table()?;
     let stochastic = args.samples.is_some();
     if let Some(n) = args.samples {
         let n = i64::try_from(n).map_err(|_| BadInput(format!("--samples {n}: too large")))?;
@@ -179,13 +196,8 @@ fn execute(args: &MapArgs) -> Result<(Grid, GridRun, MapReport)> {
             deterministic_outcome(&p.case, false)
         }
     };
-    let dir = &args.out;
     // summary.json marks a complete map; remove a stale one before anything else is written.
-    let summary_path = dir.join("summary.json");
-    if summary_path.exists() {
-        std::fs::remove_file(&summary_path)
-            .with_context(|| format!("cannot remove {}", summary_path.display()))?;
-    }
+    dir.retract_summary()?;
     let result = run_grid(dir, kind, &points, schedule, args.quiet, &run_point)?;
     let coords = grid.coordinates();
     let table = if stochastic {
@@ -202,10 +214,11 @@ fn execute(args: &MapArgs) -> Result<(Grid, GridRun, MapReport)> {
             outcomes: &result.outcomes,
             stochastic,
         },
-        dir,
+        dir.path(),
     )?;
     let report = report(&grid, &result, stochastic, args.samples, window);
-    write_json(&summary_path, &report)?;
+    dir.claim_contents()?;
+    write_json(&dir.join(SUMMARY), &report)?;
     Ok((grid, result, report))
 }
 
@@ -259,23 +272,40 @@ fn report(
             Vec::new()
         } else {
             (0..grid.rpm.len())
-                .map(|j| onset(grid, &result.outcomes, j))
+                .map(|j| {
+                    first_reaching(
+                        &grid.wob_kn,
+                        &row(grid, &result.outcomes, j),
+                        STICK_SLIP_ONSET_PCT,
+                    )
+                })
                 .collect()
         },
         onset_pct: STICK_SLIP_ONSET_PCT,
+        severe_kn: if stochastic {
+            Vec::new()
+        } else {
+            (0..grid.rpm.len())
+                .map(|j| {
+                    level_crossing(
+                        &grid.wob_kn,
+                        &row(grid, &result.outcomes, j),
+                        SEVERE_STICK_SLIP_PCT,
+                    )
+                })
+                .collect()
+        },
         severe_pct: SEVERE_STICK_SLIP_PCT,
     }
 }
 
-/// The first pair of neighbouring W̄ob values at the `j`-th Ω between which the deterministic
-/// S_ss reaches [`STICK_SLIP_ONSET_PCT`] (outcomes are W̄ob-major, see [`Grid::coordinates`]).
-fn onset(grid: &Grid, outcomes: &[Outcome], j: usize) -> Option<(f64, f64)> {
+/// The deterministic S_ss along the WOB axis at the `j`-th Ω (outcomes are WOB-major, see
+/// [`Grid::coordinates`]).
+fn row(grid: &Grid, outcomes: &[Outcome], j: usize) -> Vec<f64> {
     let n = grid.rpm.len();
-    let s = |i: usize| outcomes[i * n + j].scalar("stick_slip_severity_pct");
-    (1..grid.wob_kn.len()).find_map(|i| {
-        (s(i - 1) < STICK_SLIP_ONSET_PCT && s(i) >= STICK_SLIP_ONSET_PCT)
-            .then(|| (grid.wob_kn[i - 1], grid.wob_kn[i]))
-    })
+    (0..grid.wob_kn.len())
+        .map(|i| outcomes[i * n + j].scalar("stick_slip_severity_pct"))
+        .collect()
 }
 
 fn column(outcomes: &[Outcome], name: &str) -> Vec<f64> {
@@ -307,7 +337,7 @@ fn stochastic_table(coords: &[(&str, f64, f64)], outcomes: &[Outcome]) -> Result
         .str("process", coords.iter().map(|c| c.0.to_string()))?
         .f64("wob_kn", coords.iter().map(|c| c.1).collect::<Vec<_>>())?
         .f64("rpm", coords.iter().map(|c| c.2).collect::<Vec<_>>())?;
-    for name in crate::commands::grid_runner::STOCHASTIC_SCALARS {
+    for name in STOCHASTIC_SCALARS {
         table = table.f64(name, column(outcomes, name))?;
     }
     table.str("status", outcomes.iter().map(|o| o.status.clone()))
@@ -326,7 +356,7 @@ fn print_summary(grid: &Grid, result: &GridRun, report: &MapReport, dir: &Path, 
         } else {
             "S_ss (%)".to_string()
         };
-        println!("{label}: rows Ω (RPM), columns W̄ob (kN)");
+        println!("{label}: rows Ω (RPM), columns WOB (kN)");
         print!("{:>8}", "");
         for w in &grid.wob_kn {
             print!("{w:>7.1}");
@@ -360,7 +390,7 @@ mod tests {
 
     fn args(config: Option<PathBuf>, wob: &str, rpm: &str, out: &Path) -> MapArgs {
         MapArgs {
-            case: CaseArgs { config },
+            case: CaseArgs { case: None, config },
             wob: wob.into(),
             rpm: rpm.into(),
             samples: None,
@@ -368,7 +398,12 @@ mod tests {
             seed: None,
             quiet: true,
             out: out.to_path_buf(),
+            force: false,
         }
+    }
+
+    fn execute_into(a: &MapArgs) -> Result<(Grid, GridRun, MapReport)> {
+        execute(a, &OutputDir::prepare(&a.out, "map", false)?)
     }
 
     fn point_files(dir: &Path) -> Vec<PathBuf> {
@@ -387,7 +422,7 @@ mod tests {
         let config = dir.join("short.toml");
         std::fs::write(&config, "[simulation]\nduration = 10\nwindow = 5\n").expect("config");
         let a = args(Some(config), "60,100", "80,120", &dir.join("map"));
-        execute(&a).expect("first run");
+        execute_into(&a).expect("first run");
         let first = std::fs::read(dir.join("map/map.parquet")).expect("parquet");
         let files = point_files(&a.out);
         assert_eq!(files.len(), 4);
@@ -401,7 +436,7 @@ mod tests {
             .collect();
         std::fs::remove_file(&files[2]).expect("delete one point");
         std::fs::remove_file(a.out.join("map.parquet")).expect("delete parquet");
-        let (_, resumed, _) = execute(&a).expect("resumed run");
+        let (_, resumed, _) = execute_into(&a).expect("resumed run");
         assert_eq!((resumed.ran, resumed.reused), (1, 3));
         for (i, f) in point_files(&a.out).iter().enumerate() {
             let t = std::fs::metadata(f)
@@ -424,7 +459,7 @@ mod tests {
             p
         });
         let a = args(config, "60,100", "80,120", &dir.join("map"));
-        let (grid, result, report) = execute(&a).expect("map");
+        let (grid, result, report) = execute_into(&a).expect("map");
         assert_eq!((report.status, report.points), ("complete", 4));
         let _ = std::fs::remove_dir_all(&dir);
         grid.coordinates()

@@ -1,23 +1,23 @@
 //! `drillstring mc`: Monte Carlo ensembles of the stochastic drill-string (Section 4.3) for the
 //! OU and/or coupled process — summary, envelopes, per-sample results.
 
-use crate::args::{BadInput, CaseArgs, case_table, quantity_flag, set_key};
-use crate::figures;
-use crate::output::{ensure_dir, print_json, write_json};
+use crate::figures::{self, EnsembleData};
+use crate::input::{BadInput, CaseArgs, Overrides};
+use crate::output::{OutputDir, SUMMARY, print_json, write_json};
 use crate::progress;
 use crate::table::Table;
 use anyhow::Result;
 use clap::Args;
 use drillstring::config::{Case, ProcessSettings};
 use drillstring::ensemble::{
-    EnsembleStatistics, Failure, MonteCarlo, SampleResult, SampleStatus, ScalarStatistics,
-    run_samples,
+    EnsembleStatistics, Envelope, Failure, MonteCarlo, SampleResult, SampleStatus,
+    ScalarStatistics, run_samples,
 };
 use drillstring::sde::SchemeInfo;
+use drillstring::stats::{BinnedQuantiles, finite_mean, torque_speed_envelope};
 use drillstring::stochastic::{SCHEME_NAMES, SchemeChoice};
 use drillstring::units::Dimension;
 use std::collections::BTreeMap;
-use std::path::Path;
 use std::time::Instant;
 
 /// `drillstring mc`.
@@ -55,10 +55,24 @@ pub struct McArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
-    /// Write summary.json, envelopes.parquet, samples.parquet and figures (PNG and SVG) here.
+    /// Write summary.json, envelopes.parquet, samples.parquet, realizations.parquet and
+    /// figures (PNG and SVG) here.
     #[arg(long, value_name = "DIR")]
     pub out: Option<std::path::PathBuf>,
+    /// Write into DIR even if another command wrote it (its files are removed first).
+    #[arg(long)]
+    pub force: bool,
 }
+
+/// Examples shown by `--help`.
+pub const EXAMPLES: &str = "Examples:
+  drillstring mc --samples 200 --out mc100
+  drillstring mc --process cp --wob 68 --samples 1000 --seed 7
+  drillstring mc my_case.toml --scheme modified-heun --json";
+
+/// Completed samples per process whose traces are drawn (and exported) one by one: Fig 4.8b
+/// shows five realizations of A4, Fig 4.13 three; the bit-speed figures show the first.
+const DRAWN_SAMPLES: usize = 3;
 
 /// The summary of one process's ensemble.
 #[derive(Debug, serde::Serialize)]
@@ -106,6 +120,8 @@ pub struct ProcessSummary {
     pub weight_on_bit_n: f64,
     /// Wall time (warm-up, samples, reduction), s.
     pub wall_time_s: f64,
+    /// Wall time of the sample loop alone, s.
+    pub sample_loop_wall_time_s: f64,
     /// Sample-steps per second of the sample loop.
     pub sample_steps_per_s: f64,
 }
@@ -121,53 +137,65 @@ pub struct ProcessParameters {
     pub h: f64,
 }
 
-/// Applies flags to the case table.
-fn apply_flags(table: &mut toml::Table, args: &McArgs) -> Result<()> {
-    let float = toml::Value::Float;
+/// Applies the flags to the case table and validates the case; a value the case rejects is
+/// reported under its flag.
+fn case_with_flags(mut table: toml::Table, args: &McArgs) -> Result<Case> {
+    let mut flags = Overrides::default();
+    let t = &mut table;
     if let Some(rpm) = &args.rpm {
-        set_key(
-            table,
+        let unit = "rpm";
+        flags.quantity(
+            t,
+            "rpm",
+            rpm,
+            Dimension::AngularSpeed,
+            unit,
             "operation",
             "top_speed",
-            float(quantity_flag("rpm", rpm, Dimension::AngularSpeed, "rpm")?),
-        );
+        )?;
     }
     if let Some(wob) = &args.wob {
-        set_key(
-            table,
+        let unit = "kN";
+        flags.quantity(
+            t,
+            "wob",
+            wob,
+            Dimension::Force,
+            unit,
             "operation",
             "weight_on_bit",
-            float(quantity_flag("wob", wob, Dimension::Force, "kN")?),
-        );
+        )?;
     }
     if let Some(dt) = &args.dt {
-        set_key(
-            table,
-            "stochastic",
-            "dt",
-            float(quantity_flag("dt", dt, Dimension::Time, "s")?),
-        );
+        flags.quantity(t, "dt", dt, Dimension::Time, "s", "stochastic", "dt")?;
     }
     if let Some(d) = &args.duration {
-        set_key(
-            table,
+        flags.quantity(
+            t,
+            "duration",
+            d,
+            Dimension::Time,
+            "s",
             "stochastic",
             "duration",
-            float(quantity_flag("duration", d, Dimension::Time, "s")?),
-        );
+        )?;
     }
     if let Some(n) = args.samples {
-        set_key(
-            table,
-            "stochastic",
-            "samples",
-            toml::Value::Integer(i64::try_from(n).unwrap_or(i64::MAX)),
-        );
+        let count = toml::Value::Integer(i64::try_from(n).unwrap_or(i64::MAX));
+        flags.set(t, "samples", &n.to_string(), "stochastic", "samples", count);
     }
     if let Some(seed) = args.seed {
-        let seed = i64::try_from(seed)
+        let value = i64::try_from(seed)
             .map_err(|_| BadInput(format!("--seed {seed}: must be below 2^63")))?;
-        set_key(table, "stochastic", "seed", toml::Value::Integer(seed));
+        let seed_text = seed.to_string();
+        flags.set(
+            t,
+            "seed",
+            &seed_text,
+            "stochastic",
+            "seed",
+            toml::Value::Integer(value),
+        );
     }
     if let Some(s) = &args.scheme {
         if SchemeChoice::from_name(s).is_none() {
@@ -177,14 +205,10 @@ fn apply_flags(table: &mut toml::Table, args: &McArgs) -> Result<()> {
             ))
             .into());
         }
-        set_key(
-            table,
-            "stochastic",
-            "scheme",
-            toml::Value::String(s.clone()),
-        );
+        let name = toml::Value::String(s.clone());
+        flags.set(t, "scheme", s, "stochastic", "scheme", name);
     }
-    Ok(())
+    flags.case(table)
 }
 
 /// The processes selected by `--process`.
@@ -229,7 +253,7 @@ pub fn run_ensemble(
     let bar = progress::bar(n, &format!("{key} ensemble"), "samples", quiet);
     let loop_start = Instant::now();
     let samples = run_samples(&mc, 0..n, &|| bar.inc(1));
-    let loop_time = loop_start.elapsed().as_secs_f64();
+    let loop_time = loop_start.elapsed().as_secs_f64().max(1e-9);
     bar.finish_and_clear();
     let time = mc.output_times();
     let stats = EnsembleStatistics::new(&samples, &time);
@@ -261,7 +285,7 @@ pub fn run_ensemble(
             .count() as u64,
         convergence: marks.iter().map(|&k| (k, conv[k as usize - 1])).collect(),
         any_axial_reversal: stats.any_axial_reversal,
-        mean_cutting_coefficient_n_rad: time_average(&stats.cutting_coefficient.mean),
+        mean_cutting_coefficient_n_rad: finite_mean(&stats.cutting_coefficient.mean),
         a4m_n_rad: case.stochastic.a4m,
         process: ProcessParameters {
             name: key,
@@ -277,7 +301,8 @@ pub fn run_ensemble(
         top_speed_rpm: case.operation.top_speed * 30.0 / std::f64::consts::PI,
         weight_on_bit_n: case.operation.weight_on_bit,
         wall_time_s: start.elapsed().as_secs_f64(),
-        sample_steps_per_s: (n * steps) as f64 / loop_time.max(1e-9),
+        sample_loop_wall_time_s: loop_time,
+        sample_steps_per_s: (n * steps) as f64 / loop_time,
     };
     Ok(Ensemble {
         samples,
@@ -289,13 +314,49 @@ pub fn run_ensemble(
     })
 }
 
-/// Mean of a signal's finite values (NaN when there are none).
-fn time_average(values: &[f64]) -> f64 {
-    let (sum, n) = values
-        .iter()
-        .filter(|v| v.is_finite())
-        .fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
-    if n == 0 { f64::NAN } else { sum / n as f64 }
+impl Ensemble {
+    /// The completed samples whose traces are drawn and exported one by one.
+    fn drawn(&self) -> Vec<&SampleResult> {
+        self.samples
+            .iter()
+            .filter(|s| s.completed())
+            .take(DRAWN_SAMPLES)
+            .collect()
+    }
+
+    /// The stochastic bit–rock interaction graph over every completed sample's trace.
+    fn torque_speed(&self) -> BinnedQuantiles {
+        torque_speed_envelope(|| {
+            self.samples.iter().filter(|s| s.completed()).flat_map(|s| {
+                s.trace
+                    .bit_speed
+                    .iter()
+                    .zip(&s.trace.torque_on_bit)
+                    .map(|(&w, &t)| (f64::from(w), f64::from(t)))
+            })
+        })
+    }
+
+    /// What the figures of this ensemble are drawn from.
+    fn figure_data<'a>(
+        &'a self,
+        drawn: &'a [&'a SampleResult],
+        torque_speed: &'a BinnedQuantiles,
+    ) -> EnsembleData<'a> {
+        let s = &self.summary;
+        EnsembleData {
+            key: s.process.name,
+            drawn,
+            stats: &self.stats,
+            torque_speed,
+            time: &self.time,
+            deterministic_bit_speed: &self.deterministic_bit_speed,
+            deterministic_severity_pct: s.deterministic_stick_slip_severity_pct,
+            a4m: self.mean_cutting_coefficient,
+            top_speed_rpm: s.top_speed_rpm,
+            weight_on_bit_n: s.weight_on_bit_n,
+        }
+    }
 }
 
 /// Envelopes of every ensemble in one long table.
@@ -328,7 +389,21 @@ fn envelopes_table(ensembles: &[Ensemble]) -> Result<Table> {
             }
         }
     }
-    let mut table = Table::new().str("process", process)?.f64("t_s", t)?;
+    let deterministic: Vec<f64> = ensembles
+        .iter()
+        .flat_map(|e| {
+            (0..e.stats.time.len()).map(|k| {
+                e.deterministic_bit_speed
+                    .get(k)
+                    .copied()
+                    .unwrap_or(f64::NAN)
+            })
+        })
+        .collect();
+    let mut table = Table::new()
+        .str("process", process)?
+        .f64("t_s", t)?
+        .f64("deterministic_bit_speed_rad_s", deterministic)?;
     // Fixed column order: signal by signal, statistic by statistic.
     for name in [
         "bit_speed_rad_s",
@@ -404,31 +479,161 @@ fn samples_table(ensembles: &[Ensemble]) -> Result<Table> {
         )
 }
 
-/// Writes the ensembles' files; summary.json last, so its presence marks a complete run.
-pub fn write_outputs(dir: &Path, ensembles: &[Ensemble]) -> Result<()> {
-    ensure_dir(dir)?;
-    let summary_path = dir.join("summary.json");
-    if summary_path.exists() {
-        std::fs::remove_file(&summary_path)?;
+/// The traces of the samples drawn one by one, in one long table.
+fn realizations_table(ensembles: &[Ensemble]) -> Result<Table> {
+    let mut process = Vec::new();
+    let mut index = Vec::new();
+    let mut t = Vec::new();
+    let mut cols: [Vec<f64>; 4] = Default::default();
+    for e in ensembles {
+        for sample in e.drawn() {
+            let tr = &sample.trace;
+            let n = tr.bit_speed.len().min(e.time.len());
+            process.extend(std::iter::repeat_n(e.summary.process.name.to_string(), n));
+            index.extend(std::iter::repeat_n(sample.index as i64, n));
+            t.extend_from_slice(&e.time[..n]);
+            for (col, signal) in cols.iter_mut().zip([
+                &tr.bit_speed,
+                &tr.bit_axial_speed,
+                &tr.torque_on_bit,
+                &tr.cutting_coefficient,
+            ]) {
+                col.extend(signal[..n].iter().map(|&v| f64::from(v)));
+            }
+        }
     }
-    envelopes_table(ensembles)?.write_parquet(&dir.join("envelopes.parquet"))?;
-    samples_table(ensembles)?.write_parquet(&dir.join("samples.parquet"))?;
-    figures::render_ensemble_figures(ensembles, dir)?;
-    write_json(&summary_path, &summary_map(ensembles))
+    let [speed, axial, tob, a4] = cols;
+    Table::new()
+        .str("process", process)?
+        .i64("index", index)?
+        .f64("t_s", t)?
+        .f64("bit_speed_rad_s", speed)?
+        .f64("bit_axial_speed_m_s", axial)?
+        .f64("torque_on_bit_n_m", tob)?
+        .f64("cutting_coefficient_n_rad", a4)
 }
 
-fn summary_map(ensembles: &[Ensemble]) -> BTreeMap<&'static str, &ProcessSummary> {
-    ensembles
+/// The stochastic bit–rock interaction graphs: TOB quantiles per bit-speed bin.
+fn torque_speed_table(ensembles: &[Ensemble], graphs: &[BinnedQuantiles]) -> Result<Table> {
+    let mut process = Vec::new();
+    let mut cols: [Vec<f64>; 4] = Default::default();
+    let mut count = Vec::new();
+    for (e, g) in ensembles.iter().zip(graphs) {
+        process.extend(std::iter::repeat_n(
+            e.summary.process.name.to_string(),
+            g.centre.len(),
+        ));
+        count.extend(g.count.iter().map(|&c| c as i64));
+        cols[0].extend_from_slice(&g.centre);
+        for (col, q) in cols[1..].iter_mut().zip(&g.quantiles) {
+            col.extend_from_slice(q);
+        }
+    }
+    let [speed, median, q025, q975] = cols;
+    Table::new()
+        .str("process", process)?
+        .f64("bit_speed_rad_s", speed)?
+        .i64("values", count)?
+        .f64("torque_on_bit_median_n_m", median)?
+        .f64("torque_on_bit_q025_n_m", q025)?
+        .f64("torque_on_bit_q975_n_m", q975)
+}
+
+/// The mean spectra of every ensemble with their 95 % envelopes.
+fn spectra_table(ensembles: &[Ensemble]) -> Result<Table> {
+    let mut process = Vec::new();
+    let mut f = Vec::new();
+    let mut cols: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    let names = [
+        "bit_speed_psd_rad2_s2_per_hz",
+        "bit_axial_speed_psd_m2_s2_per_hz",
+    ];
+    for e in ensembles {
+        let s = &e.stats;
+        process.extend(std::iter::repeat_n(
+            e.summary.process.name.to_string(),
+            s.psd_frequency_hz.len(),
+        ));
+        f.extend_from_slice(&s.psd_frequency_hz);
+        for (name, env) in names.iter().zip([&s.bit_speed_psd, &s.bit_axial_speed_psd]) {
+            for (stat, values) in envelope_columns(env) {
+                cols.entry(format!("{name}_{stat}"))
+                    .or_default()
+                    .extend_from_slice(values);
+            }
+        }
+    }
+    let mut table = Table::new()
+        .str("process", process)?
+        .f64("frequency_hz", f)?;
+    for name in names {
+        for stat in ["mean", "q025", "q975"] {
+            let key = format!("{name}_{stat}");
+            table = table.f64(key.clone(), cols.remove(&key).unwrap_or_default())?;
+        }
+    }
+    Ok(table)
+}
+
+/// The mean and 95 % band of an envelope of spectra.
+fn envelope_columns(env: &Envelope) -> [(&'static str, &[f64]); 3] {
+    [
+        ("mean", &env.mean),
+        ("q025", &env.q025),
+        ("q975", &env.q975),
+    ]
+}
+
+/// Writes the ensembles' files and figures into `dir`, `summary.json` last (see
+/// [`OutputDir`]).
+pub fn write_outputs(dir: &OutputDir, ensembles: &[Ensemble]) -> Result<()> {
+    let staging = dir.stage()?;
+    let path = |name: &str| staging.join(name);
+    envelopes_table(ensembles)?.write_parquet(&path("envelopes.parquet"))?;
+    samples_table(ensembles)?.write_parquet(&path("samples.parquet"))?;
+    realizations_table(ensembles)?.write_parquet(&path("realizations.parquet"))?;
+    spectra_table(ensembles)?.write_parquet(&path("spectra.parquet"))?;
+    let graphs: Vec<BinnedQuantiles> = ensembles.iter().map(Ensemble::torque_speed).collect();
+    torque_speed_table(ensembles, &graphs)?.write_parquet(&path("torque_speed.parquet"))?;
+    let drawn: Vec<Vec<&SampleResult>> = ensembles.iter().map(Ensemble::drawn).collect();
+    let data: Vec<EnsembleData> = ensembles
         .iter()
-        .map(|e| (e.summary.process.name, &e.summary))
-        .collect()
+        .zip(&drawn)
+        .zip(&graphs)
+        .map(|((e, d), g)| e.figure_data(d, g))
+        .collect();
+    figures::render_ensemble_figures(&data, staging.path())?;
+    write_json(&path(SUMMARY), &summary_map(ensembles))?;
+    staging.commit()
+}
+
+/// What `summary.json` holds: each process's summary under its name ("ou", "cp").
+#[derive(Debug, serde::Serialize)]
+struct McSummary<'a> {
+    /// "complete" when every process's ensemble ran and every output was written.
+    status: &'static str,
+    #[serde(flatten)]
+    processes: BTreeMap<&'static str, &'a ProcessSummary>,
+}
+
+fn summary_map(ensembles: &[Ensemble]) -> McSummary<'_> {
+    McSummary {
+        status: "complete",
+        processes: ensembles
+            .iter()
+            .map(|e| (e.summary.process.name, &e.summary))
+            .collect(),
+    }
 }
 
 /// Runs the command.
 pub fn run(args: &McArgs) -> Result<()> {
-    let mut table = case_table(args.case.config.as_deref())?;
-    apply_flags(&mut table, args)?;
-    let case = Case::from_table(table)?;
+    let out = args
+        .out
+        .as_deref()
+        .map(|dir| OutputDir::prepare(dir, "mc", args.force))
+        .transpose()?;
+    let case = case_with_flags(args.case.table()?, args)?;
     let mut ensembles = Vec::new();
     for (key, settings) in selected_processes(&case, &args.process)? {
         ensembles.push(run_ensemble(
@@ -438,7 +643,7 @@ pub fn run(args: &McArgs) -> Result<()> {
             args.quiet || args.json,
         )?);
     }
-    if let Some(dir) = &args.out {
+    if let Some(dir) = &out {
         write_outputs(dir, &ensembles)?;
     }
     if args.json {
@@ -484,4 +689,77 @@ pub fn run(args: &McArgs) -> Result<()> {
         println!("results written to {}", dir.display());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_support::{assert_figures, parquet_column, temp_dir};
+
+    fn small_ensembles() -> (Case, Vec<Ensemble>) {
+        let case = Case::from_toml(
+            "[stochastic]\nsamples = 3\nduration = 10\nwarmup = 20\npresimulation = 1\n",
+        )
+        .expect("case");
+        let ensembles = selected_processes(&case, "both")
+            .expect("processes")
+            .iter()
+            .map(|(key, settings)| run_ensemble(&case, key, settings, true).expect("ensemble"))
+            .collect();
+        (case, ensembles)
+    }
+
+    #[test]
+    fn mc_writes_every_figure_and_the_traces_it_draws() {
+        let (_, ensembles) = small_ensembles();
+        let root = temp_dir("mc-figures");
+        let dir = OutputDir::prepare(&root, "mc", false).expect("folder");
+        write_outputs(&dir, &ensembles).expect("outputs");
+        let mut stems = vec![
+            ("severity_ecdf".to_string(), "deterministic"),
+            ("convergence".to_string(), "Number of samples"),
+            (
+                "cutting_coefficient_spectrogram_cp".to_string(),
+                "Frequency (Hz)",
+            ),
+        ];
+        for p in ["ou", "cp"] {
+            stems.extend([
+                (format!("bit_speed_envelope_{p}"), "95 % envelope"),
+                (format!("axial_speed_envelope_{p}"), "mm/s"),
+                (format!("realization_{p}"), "Sample 0"),
+                (format!("tob_vs_speed_envelope_{p}"), "Torque on bit (kN m)"),
+                (format!("cutting_coefficient_{p}"), "a4m"),
+                (format!("psd_envelope_{p}"), "Frequency (Hz)"),
+            ]);
+        }
+        let stems: Vec<(&str, &str)> = stems.iter().map(|(s, l)| (s.as_str(), *l)).collect();
+        assert_figures(&root, &stems);
+        // The single realizations drawn (samples 0–2 of each process) are in
+        // realizations.parquet, every output time of each.
+        let index = parquet_column(&root.join("realizations.parquet"), "index");
+        let n = ensembles[0].time.len();
+        assert_eq!(index.len(), 2 * DRAWN_SAMPLES * n);
+        for (k, chunk) in index.chunks(n).enumerate() {
+            assert!(chunk.iter().all(|&i| i == (k % DRAWN_SAMPLES) as f64));
+        }
+        let drawn = &ensembles[0].drawn()[0].trace.bit_speed;
+        let exported = parquet_column(&root.join("realizations.parquet"), "bit_speed_rad_s");
+        assert!(
+            drawn
+                .iter()
+                .zip(&exported)
+                .all(|(a, b)| f64::from(*a) == *b)
+        );
+        // The deterministic line, the spectra and the TOB bins are exported too.
+        let det = parquet_column(
+            &root.join("envelopes.parquet"),
+            "deterministic_bit_speed_rad_s",
+        );
+        assert_eq!(det[..n], ensembles[0].deterministic_bit_speed[..n]);
+        let bins = parquet_column(&root.join("torque_speed.parquet"), "bit_speed_rad_s");
+        assert_eq!(bins.len(), 2 * drillstring::stats::TORQUE_SPEED_BINS);
+        assert!(!parquet_column(&root.join("spectra.parquet"), "frequency_hz").is_empty());
+        let _ = std::fs::remove_dir_all(&root);
+    }
 }

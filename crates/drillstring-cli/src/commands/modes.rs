@@ -1,15 +1,39 @@
 //! `drillstring modes`: the modal analysis of Section 3.6.2 — Table 3.2, the neutral point, and
 //! with `--out` the mode shapes, the prestress strain and the mesh convergence as data and plots.
 
-use crate::args::{ModesArgs, case_table};
 use crate::figures;
-use crate::output::{ensure_dir, print_json};
+use crate::input::CaseArgs;
+use crate::output::{OutputDir, SUMMARY, print_json, write_json};
 use crate::table::Table;
 use anyhow::Result;
+use clap::Args;
 use drillstring::config::Case;
 use drillstring::fe::{FeModel, axial_dof, torsion_dof};
+use drillstring::mesh::{FIG_3_5_MODE, frequency_convergence};
 use drillstring::modal::{Constrained, ModalAnalysis, ModeKind};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// `drillstring modes`.
+#[derive(Debug, Args)]
+pub struct ModesArgs {
+    #[command(flatten)]
+    pub case: CaseArgs,
+    /// Print the modes as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Write summary.json, mode-shape, strain and convergence plots and their data here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Write into DIR even if another command wrote it (its files are removed first).
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Examples shown by `--help`.
+pub const EXAMPLES: &str = "Examples:
+  drillstring modes
+  drillstring modes --json
+  drillstring modes my_case.toml --out modes/";
 
 /// One row of Table 3.2.
 #[derive(Debug, serde::Serialize)]
@@ -27,9 +51,11 @@ pub struct ModeRow {
     pub in_reduced_model: bool,
 }
 
-/// What `modes --json` prints.
+/// What `modes --json` prints and `summary.json` holds.
 #[derive(Debug, serde::Serialize)]
 pub struct ModesReport {
+    /// "complete" when every output was written.
+    pub status: &'static str,
     /// Flexible modes, Table 3.2 numbering.
     pub modes: Vec<ModeRow>,
     /// Distance above the bit where the prestressed string goes from tension to compression, m.
@@ -40,8 +66,20 @@ pub struct ModesReport {
     pub reduced_model_modes: (usize, usize),
 }
 
+/// The modal analysis of a case with the FE model it came from.
+pub struct Analysis {
+    /// The FE model.
+    fe: FeModel,
+    /// Its constrained form (the top rotation imposed).
+    constrained: Constrained,
+    /// The modes.
+    modes: ModalAnalysis,
+    /// Table 3.2 and the neutral point.
+    pub report: ModesReport,
+}
+
 /// The modal analysis of a case.
-pub fn analyse(case: &Case) -> (FeModel, Constrained, ModalAnalysis, ModesReport) {
+pub fn analyse(case: &Case) -> Analysis {
     let fe = FeModel::new(case);
     let constrained = Constrained::new(&fe, false);
     let modes = ModalAnalysis::new(&constrained);
@@ -73,12 +111,18 @@ pub fn analyse(case: &Case) -> (FeModel, Constrained, ModalAnalysis, ModesReport
         .collect();
     let prestress = fe.prestress(case.operation.weight_on_bit);
     let report = ModesReport {
+        status: "complete",
         modes: rows,
         neutral_point_m: prestress.neutral_point_above_bit,
         weight_on_bit_n: case.operation.weight_on_bit,
         reduced_model_modes: (nt, na),
     };
-    (fe, constrained, modes, report)
+    Analysis {
+        fe,
+        constrained,
+        modes,
+        report,
+    }
 }
 
 /// Prints the modes kept by the reduced model (and the next few) like Table 3.2.
@@ -112,51 +156,39 @@ pub fn print_table(report: &ModesReport) {
 
 /// Runs the command.
 pub fn run(args: &ModesArgs) -> Result<()> {
-    let case = Case::from_table(case_table(args.case.config.as_deref())?)?;
-    let (fe, constrained, modes, report) = analyse(&case);
-    if let Some(dir) = &args.out {
-        ensure_dir(dir)?;
-        write_data(&case, &fe, &constrained, &modes, dir)?;
+    let out = args
+        .out
+        .as_deref()
+        .map(|dir| OutputDir::prepare(dir, "modes", args.force))
+        .transpose()?;
+    let case = Case::from_table(args.case.table()?)?;
+    let analysis = analyse(&case);
+    if let Some(dir) = &out {
+        write_outputs(dir, &case, &analysis)?;
     }
+    let report = &analysis.report;
     if args.json {
-        print_json(&report)
+        print_json(report)
     } else {
-        print_table(&report);
-        if let Some(dir) = &args.out {
-            println!("Mode data written to {}", dir.display());
+        print_table(report);
+        if let Some(dir) = &out {
+            println!("Mode data written to {}", dir.path().display());
         }
         Ok(())
     }
 }
 
-/// Mesh refinement levels of the convergence study of Fig 3.5: level k gives every section
-/// round(n·k/16) elements (n its element count in the case), so level 16 is the case's own mesh
-/// (32 + 16 elements by default) and consecutive levels differ by one BHA element.
-pub const CONVERGENCE_LEVELS: std::ops::RangeInclusive<usize> = 10..=32;
-
-/// The 20th flexible natural frequency for each level of [`CONVERGENCE_LEVELS`] (Fig 3.5), with
-/// the relative change from the previous level, as the dissertation measures it.
-pub fn mesh_convergence(case: &Case) -> Vec<(usize, f64, f64)> {
-    let mut rows: Vec<(usize, f64, f64)> = Vec::new();
-    for k in CONVERGENCE_LEVELS {
-        let mut c = case.clone();
-        for s in &mut c.sections {
-            s.elements = ((s.elements * k) as f64 / 16.0).round().max(1.0) as usize;
-        }
-        let fe = FeModel::new(&c);
-        let modes = ModalAnalysis::new(&Constrained::new(&fe, false));
-        let Some(f20) = modes.flexible.get(19).map(|m| m.frequency_hz()) else {
-            continue;
-        };
-        let change = rows.last().map_or(f64::NAN, |p| (f20 - p.1).abs() / f20);
-        rows.push((c.sections.iter().map(|s| s.elements).sum(), f20, change));
-    }
-    rows
+/// Writes the mode data, figures and `summary.json` (last) into `dir`.
+pub fn write_outputs(dir: &OutputDir, case: &Case, a: &Analysis) -> Result<()> {
+    let staging = dir.stage()?;
+    write_data(case, &a.fe, &a.constrained, &a.modes, staging.path())?;
+    write_json(&staging.join(SUMMARY), &a.report)?;
+    staging.commit()
 }
 
 /// Writes the mode shapes, the prestress strain and the mesh convergence into `dir` as Parquet
 /// tables and as figures.
-pub fn write_data(
+fn write_data(
     case: &Case,
     fe: &FeModel,
     c: &Constrained,
@@ -206,19 +238,19 @@ pub fn write_data(
         .f64("axial_force_n", prestress.axial_force.clone())?
         .write_parquet(&dir.join("prestress_strain.parquet"))?;
 
-    let conv = mesh_convergence(case);
+    let conv = frequency_convergence(case, FIG_3_5_MODE);
     Table::new()
         .i64(
             "elements",
-            conv.iter().map(|r| r.0 as i64).collect::<Vec<i64>>(),
+            conv.iter().map(|l| l.elements as i64).collect::<Vec<i64>>(),
         )?
         .f64(
             "frequency_20_hz",
-            conv.iter().map(|r| r.1).collect::<Vec<f64>>(),
+            conv.iter().map(|l| l.frequency_hz).collect::<Vec<f64>>(),
         )?
         .f64(
             "relative_change",
-            conv.iter().map(|r| r.2).collect::<Vec<f64>>(),
+            conv.iter().map(|l| l.relative_change).collect::<Vec<f64>>(),
         )?
         .write_parquet(&dir.join("mesh_convergence.parquet"))?;
 
@@ -240,20 +272,28 @@ pub fn write_data(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_support::{assert_figures, temp_dir};
 
     #[test]
-    fn the_20th_frequency_converges_like_fig_3_5() {
-        let rows = mesh_convergence(&Case::default());
-        let at_48 = rows
-            .iter()
-            .find(|r| r.0 == 48)
-            .expect("the case mesh is a level");
-        // The dissertation reports a relative change of about 0.5 % at 48 elements.
-        assert!(at_48.2 < 0.01, "{at_48:?}");
-        // Refinement keeps lowering the (over-estimated) frequency, ever more slowly.
-        for pair in rows.windows(2).skip(1) {
-            assert!(pair[1].1 < pair[0].1, "{pair:?}");
-            assert!(pair[1].2 < pair[0].2 * 1.01, "{pair:?}");
-        }
+    fn modes_writes_every_figure_and_a_complete_summary() {
+        let case = Case::default();
+        let root = temp_dir("mode-figures");
+        let dir = OutputDir::prepare(&root, "modes", false).expect("folder");
+        write_outputs(&dir, &case, &analyse(&case)).expect("data and figures");
+        assert_figures(
+            &root,
+            &[
+                ("mode_shapes_torsional", "mode 2 (0.78 Hz)"),
+                ("mode_shapes_axial", "mode 3 (0.78 Hz)"),
+                ("prestress_strain", "neutral point"),
+                ("mesh_convergence", "Number of elements"),
+            ],
+        );
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(root.join(SUMMARY)).expect("summary"))
+                .expect("JSON");
+        assert_eq!(summary["status"], "complete");
+        assert_eq!(summary["modes"][0]["type"], "torsional");
+        let _ = std::fs::remove_dir_all(&root);
     }
 }

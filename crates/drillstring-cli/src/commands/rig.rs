@@ -1,9 +1,9 @@
 //! `drillstring rig`: the laboratory rig of Appendix A — simulate the 1-DOF or 2-DOF model,
 //! compare with a measured window (Figs A.7–A.13), optionally calibrate.
 
-use crate::args::BadInput;
+use crate::input::BadInput;
 use crate::measured;
-use crate::output::{ensure_dir, write_json};
+use crate::output::{OutputDir, SUMMARY, write_json};
 use crate::plot::{Figure, Panel, Series, Style, render};
 use crate::progress;
 use crate::table::Table;
@@ -23,7 +23,10 @@ pub struct RigArgs {
     #[arg(long, value_name = "KIND")]
     pub model: Option<String>,
     /// Rig case file (TOML) merged over the default rig case (`drillstring config --rig`).
-    #[arg(long, value_name = "FILE")]
+    #[arg(value_name = "CASE.toml")]
+    pub case: Option<PathBuf>,
+    /// The rig case file, as a flag (the same as the positional CASE.toml).
+    #[arg(long, value_name = "FILE", conflicts_with = "case")]
     pub config: Option<PathBuf>,
     /// Measurement (.mat or .csv) to compare with.
     #[arg(long, value_name = "FILE")]
@@ -37,7 +40,17 @@ pub struct RigArgs {
     /// Write summary.json, signals.csv, signals.parquet and plots here.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Write into DIR even if another command wrote it (its files are removed first).
+    #[arg(long)]
+    pub force: bool,
 }
+
+/// Examples shown by `--help`.
+pub const EXAMPLES: &str = "Examples:
+  drillstring rig --model 1dof --data data/lavi-rig-175/175_completo_1.mat \\
+      --window 37:41 --out rig1
+  drillstring rig --model 2dof --data 175_completo_1.mat --calibrate --out rig2
+  drillstring rig my_rig.toml --data run.csv";
 
 /// A simulated window with its summary.
 #[derive(Debug, serde::Serialize)]
@@ -89,12 +102,13 @@ fn set(table: &mut toml::Table, section: &str, key: &str, value: toml::Value) {
 }
 
 fn read_case(args: &RigArgs) -> Result<RigCase> {
-    let text = match &args.config {
+    let file = args.case.as_ref().or(args.config.as_ref());
+    let text = match file {
         Some(p) => std::fs::read_to_string(p)
             .map_err(|e| BadInput(format!("cannot read rig case file {}: {e}", p.display())))?,
         None => String::new(),
     };
-    let in_file = |e: drillstring::config::ConfigError| match &args.config {
+    let in_file = |e: drillstring::config::ConfigError| match file {
         Some(p) => anyhow::Error::new(e).context(format!("in rig case file {}", p.display())),
         None => e.into(),
     };
@@ -133,6 +147,11 @@ fn simulated(case: &RigCase, structure: RigStructure) -> Result<Simulated> {
 
 /// Runs the command.
 pub fn run(args: &RigArgs) -> Result<()> {
+    let out = args
+        .out
+        .as_deref()
+        .map(|dir| OutputDir::prepare(dir, "rig", args.force))
+        .transpose()?;
     let case = read_case(args)?;
     let (start, end) = case.data.window;
     let measured = if case.data.file.is_empty() {
@@ -191,9 +210,11 @@ pub fn run(args: &RigArgs) -> Result<()> {
         calibration,
     };
     print_report(&report);
-    if let Some(dir) = &args.out {
-        write_outputs(dir, &report, measured.as_ref())?;
-        println!("results written to {}", dir.display());
+    if let Some(dir) = &out {
+        let staging = dir.stage()?;
+        write_outputs(staging.path(), &report, measured.as_ref())?;
+        staging.commit()?;
+        println!("results written to {}", dir.path().display());
     }
     Ok(())
 }
@@ -287,12 +308,8 @@ fn thin(x: &[f64], step: usize) -> Vec<f64> {
     x.iter().step_by(step).copied().collect()
 }
 
+/// Writes the files and figures into `dir` (a staging folder), `summary.json` last.
 fn write_outputs(dir: &Path, r: &RigReport, measured: Option<&RigSignals>) -> Result<()> {
-    ensure_dir(dir)?;
-    let summary_path = dir.join("summary.json");
-    if summary_path.exists() {
-        std::fs::remove_file(&summary_path)?;
-    }
     let rpm = 30.0 / std::f64::consts::PI;
     let mut curves: Vec<(&str, &RigSignals, Style, usize)> = Vec::new();
     if let Some(m) = measured {
@@ -412,7 +429,7 @@ fn write_outputs(dir: &Path, r: &RigReport, measured: Option<&RigSignals>) -> Re
         ..Figure::default()
     };
     render(&psd, dir, "psd")?;
-    write_json(&summary_path, r)
+    write_json(&dir.join(SUMMARY), r)
 }
 
 /// Loops have different x data per panel: render each panel as its own figure.

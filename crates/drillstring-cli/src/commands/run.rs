@@ -6,17 +6,49 @@
 //! This module owns the order of the study, the folder layout and the sample budget; the work
 //! itself is the subcommands' functions, so `run` and the subcommands cannot drift apart.
 
-use crate::args::CaseArgs;
-use crate::args::{BadInput, RunArgs, case_table, set_key};
-use crate::commands::map::{MapArgs, write_map};
+use crate::commands::map::{self, MapArgs};
 use crate::commands::{mc, modes, simulate};
-use crate::output::{ensure_dir, write_json};
-use crate::report;
+use crate::input::{BadInput, CaseArgs, set_key};
+use crate::output::{OutputDir, write_json};
+use crate::report::{self, RunRecord, StepRecord, StudyRecord};
 use anyhow::{Context, Result};
+use clap::Args;
 use drillstring::config::Case;
+use drillstring::ensemble::BATCH_LANES;
+use drillstring::stochastic::SchemeChoice;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+/// `drillstring run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub case: CaseArgs,
+    /// Report folder. An existing non-empty folder is kept: the report goes to DIR-<UTC time>
+    /// instead, unless --force.
+    #[arg(long, value_name = "DIR", default_value = "drillstring-report")]
+    pub out: PathBuf,
+    /// Write into DIR even if it holds a previous report (the previous report is removed).
+    #[arg(long)]
+    pub force: bool,
+    /// A light smoke-test study: few samples, short stochastic runs, a coarse map.
+    #[arg(long)]
+    pub quick: bool,
+    /// Samples per ensemble (the default is the dissertation's 1000).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(2..))]
+    pub samples: Option<u64>,
+    /// No progress bars or step messages; only the final summary.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Examples shown by `--help`.
+pub const EXAMPLES: &str = "Examples:
+  drillstring run
+  drillstring run my_case.toml --out my-report
+  drillstring run --samples 200 --out smaller-study
+  drillstring run --quick --quiet";
 
 /// The dissertation's sample count per ensemble (§4.3.2), also the default: the four ensembles
 /// of 1000 samples × 265 s at Δ = 5·10⁻⁴ s are 2.1·10⁹ sample-steps, about 30 s at the
@@ -26,73 +58,17 @@ pub const DISSERTATION_SAMPLES: u64 = 1000;
 const QUICK_SAMPLES: u64 = 4;
 /// Stochastic window with `--quick`, s: a few stick-slip periods.
 const QUICK_STOCHASTIC_DURATION_S: f64 = 30.0;
-/// W̄ob of the deterministic runs of §3.6.3 (Figs 3.19–3.31), kN.
+/// WOB of the deterministic runs of §3.6.3 (Figs 3.19–3.31), kN.
 pub const DETERMINISTIC_WOB_KN: [f64; 2] = [65.0, 100.0];
-/// W̄ob of the ensembles of §4.3 (Figs 4.20–4.30), kN.
+/// WOB of the ensembles of §4.3 (Figs 4.20–4.30), kN.
 pub const STOCHASTIC_WOB_KN: [f64; 2] = [68.0, 100.0];
-
-/// One folder of the report and how to regenerate it.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct StudyRecord {
-    /// Folder relative to the report.
-    pub folder: String,
-    /// "modes", "deterministic", "map" or "ensembles".
-    pub kind: String,
-    /// W̄ob of the study, kN (none for modes and the map).
-    pub weight_on_bit_kn: Option<f64>,
-    /// "reduced", "full" or "full + K_g" for deterministic runs.
-    pub model: Option<String>,
-    /// The command that regenerates the folder's data and figures.
-    pub command: String,
-}
-
-/// One step of the run and its wall time.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct StepRecord {
-    /// What the step did.
-    pub name: String,
-    /// Wall time, s.
-    pub wall_time_s: f64,
-}
-
-/// What `run.json` holds: how the report was made.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct RunRecord {
-    /// "complete" once every study was written.
-    pub status: String,
-    /// drillstring version.
-    pub version: String,
-    /// The case file, or none for the default case.
-    pub case_file: Option<String>,
-    /// Start of the run, UTC, ISO 8601.
-    pub started_utc: String,
-    /// Whether `--quick` shortened the study.
-    pub quick: bool,
-    /// Samples per ensemble.
-    pub samples: u64,
-    /// Where the sample count came from: "default", "--samples" or "--quick".
-    pub samples_from: String,
-    /// The dissertation's sample count per ensemble.
-    pub dissertation_samples: u64,
-    /// Estimated wall time of the same study with the dissertation's sample count on this
-    /// machine, s, from this run's own timings.
-    pub full_study_estimate_s: f64,
-    /// The studies, in order.
-    pub studies: Vec<StudyRecord>,
-    /// Steps with their wall times.
-    pub steps: Vec<StepRecord>,
-    /// Wall time of the whole run, s.
-    pub wall_time_s: f64,
-    /// Threads of the parallel steps.
-    pub threads: usize,
-}
 
 /// The study settings that `--quick` and `--samples` change.
 struct Plan {
     samples: u64,
     samples_from: &'static str,
     stochastic_duration: Option<f64>,
-    /// W̄ob and Ω grids of the map (kN, RPM), as `drillstring map` takes them.
+    /// WOB and Ω grids of the map (kN, RPM), as `drillstring map` takes them.
     map: (&'static str, &'static str),
     model_checks: bool,
 }
@@ -143,7 +119,7 @@ impl Steps {
     }
 }
 
-/// A case table at another W̄ob, validated.
+/// A case table at another WOB, validated.
 fn case_at(table: &toml::Table, wob_kn: f64, edit: impl FnOnce(&mut toml::Table)) -> Result<Case> {
     let mut t = table.clone();
     set_key(
@@ -156,34 +132,68 @@ fn case_at(table: &toml::Table, wob_kn: f64, edit: impl FnOnce(&mut toml::Table)
     Ok(Case::from_table(t)?)
 }
 
-/// "65kN", "67.5kN": a W̄ob for folder names and flags.
+/// "65kN", "67.5kN": a WOB for folder names and flags.
 fn kn(wob_kn: f64) -> String {
     format!("{wob_kn}kN")
+}
+
+/// The number of steps of a plan: modes, the deterministic runs, the map, the ensembles and
+/// the report.
+fn planned_steps(deterministic_runs: usize) -> usize {
+    1 + deterministic_runs + 1 + STOCHASTIC_WOB_KN.len() + 1
+}
+
+/// Samples an ensemble's sample loop runs side by side: lock-step batches of the default
+/// scheme, one sample per batch otherwise, `threads` batches at a time.
+fn samples_per_round(scheme: &str, threads: usize) -> u64 {
+    let width = match SchemeChoice::from_name(scheme) {
+        Some(SchemeChoice::ExponentialImplicit) => BATCH_LANES,
+        _ => 1,
+    };
+    (width * threads.max(1)) as u64
+}
+
+/// The wall time of this study with `target` samples per ensemble, s, from this run's timings:
+/// everything but the ensembles' sample loops as measured, and each sample loop scaled by its
+/// number of rounds of samples run side by side (a loop over fewer samples than a round costs
+/// one round).
+fn full_study_estimate(
+    wall_s: f64,
+    sample_loops_s: &[f64],
+    samples: u64,
+    target: u64,
+    per_round: u64,
+) -> f64 {
+    let rounds = |n: u64| n.div_ceil(per_round).max(1) as f64;
+    let loops: f64 = sample_loops_s.iter().sum();
+    wall_s - loops + loops * rounds(target) / rounds(samples)
 }
 
 /// Runs the command.
 pub fn run(args: &RunArgs) -> Result<()> {
     let started = Instant::now();
     let started_utc = utc_timestamp(SystemTime::now(), true);
-    let table = case_table(args.case.as_deref())?;
+    let table = args.case.table()?;
     let case = Case::from_table(table.clone())?;
     let plan = Plan::new(args);
-    let (out, moved) = report_dir(&args.out, args.force)?;
-    ensure_dir(&out)?;
+    let (out_path, moved) = report_dir(&args.out, args.force)?;
+    let out = OutputDir::prepare(&out_path, "run", args.force)?;
+    // --force over a previous report of this command: its files go, not only those rewritten.
+    out.clear()?;
     if let Some(previous) = &moved {
         eprintln!(
             "{} already holds a report; writing this one to {} (use --force to replace it)",
             previous.display(),
-            out.display()
+            out_path.display()
         );
     }
     // Bars only on an interactive terminal: a piped or logged run gets the summary alone.
     let bars_off = args.quiet || !std::io::stdout().is_terminal();
     let config_flag = args
         .case
-        .as_ref()
+        .path()
         .map_or(String::new(), |p| format!(" --config {}", p.display()));
-    let regenerate_dir = |folder: &str| out.join(folder).display().to_string();
+    let regenerate_dir = |folder: &str| out_path.join(folder).display().to_string();
     let deterministic: Vec<(f64, &str, &str)> = DETERMINISTIC_WOB_KN
         .iter()
         .map(|&w| (w, "reduced", ""))
@@ -199,18 +209,15 @@ pub fn run(args: &RunArgs) -> Result<()> {
         .collect();
     let mut steps = Steps {
         records: Vec::new(),
-        total: 1 + deterministic.len() + 1 + STOCHASTIC_WOB_KN.len() + 1,
+        total: planned_steps(deterministic.len()),
         quiet: args.quiet,
     };
     let mut studies = Vec::new();
 
     let modes_report = steps.run("modes (Table 3.2)", || {
-        let (fe, constrained, modal, report) = modes::analyse(&case);
-        let dir = out.join("modes");
-        ensure_dir(&dir)?;
-        modes::write_data(&case, &fe, &constrained, &modal, &dir)?;
-        write_json(&dir.join("summary.json"), &report)?;
-        Ok(report)
+        let analysis = modes::analyse(&case);
+        modes::write_outputs(&out.sub("modes", "modes")?, &case, &analysis)?;
+        Ok(analysis.report)
     })?;
     studies.push(StudyRecord {
         folder: "modes".into(),
@@ -243,10 +250,10 @@ pub fn run(args: &RunArgs) -> Result<()> {
             }
         })?;
         steps.run(
-            &format!("deterministic run, {model} model, W̄ob = {wob} kN"),
+            &format!("deterministic run, {model} model, WOB = {wob} kN"),
             || {
                 let (sim, report) = simulate::run_case(&c, bars_off)?;
-                simulate::write_outputs(&out.join(&folder), &c, &sim, &report)
+                simulate::write_outputs(&out.sub(&folder, "simulate")?, &c, &sim, &report)
             },
         )?;
         studies.push(StudyRecord {
@@ -264,18 +271,20 @@ pub fn run(args: &RunArgs) -> Result<()> {
 
     let (map_wob, map_rpm) = plan.map;
     steps.run("stability map (Fig 3.32)", || {
-        write_map(&MapArgs {
-            case: CaseArgs {
-                config: args.case.clone(),
+        map::write_map(
+            &MapArgs {
+                case: args.case.clone(),
+                wob: map_wob.into(),
+                rpm: map_rpm.into(),
+                samples: None,
+                process: None,
+                seed: None,
+                quiet: bars_off,
+                out: out_path.join("map"),
+                force: false,
             },
-            wob: map_wob.into(),
-            rpm: map_rpm.into(),
-            samples: None,
-            process: None,
-            seed: None,
-            quiet: bars_off,
-            out: out.join("map"),
-        })
+            &out.sub("map", "map")?,
+        )
     })?;
     studies.push(StudyRecord {
         folder: "map".into(),
@@ -288,7 +297,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         ),
     });
 
-    let mut ensembles_wall = 0.0;
+    let mut sample_loops = Vec::new();
     for &wob in &STOCHASTIC_WOB_KN {
         let folder = format!("ensembles-{}", kn(wob));
         let c = case_at(&table, wob, |t| {
@@ -302,10 +311,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
                 set_key(t, "stochastic", "duration", toml::Value::Float(d));
             }
         })?;
-        let start = Instant::now();
-        steps.run(
+        let loops = steps.run(
             &format!(
-                "ensembles OU and CP, W̄ob = {wob} kN, {} samples each",
+                "ensembles OU and CP, WOB = {wob} kN, {} samples each",
                 plan.samples
             ),
             || {
@@ -313,10 +321,14 @@ pub fn run(args: &RunArgs) -> Result<()> {
                 for (key, settings) in mc::selected_processes(&c, "both")? {
                     ensembles.push(mc::run_ensemble(&c, key, &settings, bars_off)?);
                 }
-                mc::write_outputs(&out.join(&folder), &ensembles)
+                mc::write_outputs(&out.sub(&folder, "mc")?, &ensembles)?;
+                Ok(ensembles
+                    .iter()
+                    .map(|e| e.summary.sample_loop_wall_time_s)
+                    .collect::<Vec<f64>>())
             },
         )?;
-        ensembles_wall += start.elapsed().as_secs_f64();
+        sample_loops.extend(loops);
         let duration_flag = plan
             .stochastic_duration
             .map_or(String::new(), |d| format!(" --duration {d}s"));
@@ -334,33 +346,46 @@ pub fn run(args: &RunArgs) -> Result<()> {
         });
     }
 
-    let full_stochastic = case.stochastic.presimulation + case.stochastic.duration;
-    let this_stochastic = case.stochastic.presimulation
-        + plan.stochastic_duration.unwrap_or(case.stochastic.duration);
-    let other_wall = started.elapsed().as_secs_f64() - ensembles_wall;
+    let wall = started.elapsed().as_secs_f64();
+    // Only a run of the whole study at fewer samples can be scaled up; a quick run has another
+    // map, shorter runs and no full-model checks.
+    let estimate = (!args.quick && plan.samples < DISSERTATION_SAMPLES).then(|| {
+        full_study_estimate(
+            wall,
+            &sample_loops,
+            plan.samples,
+            DISSERTATION_SAMPLES,
+            samples_per_round(&case.stochastic.scheme, rayon::current_num_threads()),
+        )
+    });
     let mut record = RunRecord {
         status: "complete".into(),
         version: env!("CARGO_PKG_VERSION").into(),
-        case_file: args.case.as_ref().map(|p| p.display().to_string()),
+        case_file: args.case.path().map(|p| p.display().to_string()),
         started_utc,
         quick: args.quick,
         samples: plan.samples,
         samples_from: plan.samples_from.into(),
+        stochastic_duration_s: plan.stochastic_duration.unwrap_or(case.stochastic.duration),
         dissertation_samples: DISSERTATION_SAMPLES,
-        full_study_estimate_s: other_wall
-            + ensembles_wall
-                * (DISSERTATION_SAMPLES as f64 / plan.samples as f64)
-                * (full_stochastic / this_stochastic),
+        full_study_estimate_s: estimate,
         studies,
         steps: Vec::new(),
-        wall_time_s: 0.0,
+        wall_time_s: wall,
         threads: rayon::current_num_threads(),
     };
-    record.steps = steps.records;
+    record.steps = steps.records.clone();
+    let (loaded, index) = steps.run("HTML report", || {
+        write_json(&out.join("run.json"), &record)?;
+        let loaded = report::Loaded::load(out.path(), record.clone())?;
+        let index = report::write(out.path(), &case, &loaded)?;
+        Ok((loaded, index))
+    })?;
+    // run.json, complete: every step with the report's, and the whole wall time.
+    record.steps = steps.records.clone();
     record.wall_time_s = started.elapsed().as_secs_f64();
     write_json(&out.join("run.json"), &record)?;
-    let loaded = report::Loaded::load(&out, record)?;
-    let index = report::write(&out, &case, &loaded)?;
+    out.claim_contents()?;
     print_summary(&loaded, &modes_report, &index, moved.is_some());
     Ok(())
 }
@@ -375,7 +400,7 @@ fn print_summary(loaded: &report::Loaded, modes: &modes::ModesReport, index: &Pa
     );
     println!(
         "{:>10}  {:>13}  {:>18}  {:>18}",
-        "W̄ob", "deterministic", "OU mean ± std", "CP mean ± std"
+        "WOB", "deterministic", "OU mean ± std", "CP mean ± std"
     );
     let cell =
         |v: Option<(f64, f64)>| v.map_or("—".to_string(), |(m, s)| format!("{m:.1} ± {s:.1}"));
@@ -466,13 +491,27 @@ mod tests {
 
     fn quick_args(out: &Path) -> RunArgs {
         RunArgs {
-            case: None,
+            case: CaseArgs::default(),
             out: out.to_path_buf(),
             force: false,
             quick: true,
             samples: None,
             quiet: true,
         }
+    }
+
+    #[test]
+    fn the_full_study_estimate_scales_sample_loops_by_rounds_of_lanes() {
+        // Two ensembles of 16 samples, 2 s of sample loop each, in a 10 s run; 32 samples run
+        // side by side (16 lanes × 2 threads): 1000 samples are 32 rounds of one.
+        let per_round = samples_per_round("exponential-implicit", 2);
+        assert_eq!(per_round, 32);
+        let estimate = full_study_estimate(10.0, &[2.0, 2.0], 16, 1000, per_round);
+        assert!((estimate - (6.0 + 4.0 * 32.0)).abs() < 1e-12, "{estimate}");
+        // One sample per round with a scalar scheme: linear in the samples.
+        let per_round = samples_per_round("modified-heun", 1);
+        let estimate = full_study_estimate(10.0, &[2.0], 100, 1000, per_round);
+        assert!((estimate - (8.0 + 20.0)).abs() < 1e-12, "{estimate}");
     }
 
     #[test]
@@ -505,6 +544,31 @@ mod tests {
             assert!(out.join(&target).is_file(), "link to missing file {target}");
         }
         assert!(html.contains("<svg"), "no embedded figure");
+        // Every study folder is complete, the modes too, and every step was counted.
+        let json = |p: PathBuf| -> serde_json::Value {
+            serde_json::from_str(&std::fs::read_to_string(&p).expect("JSON file")).expect("JSON")
+        };
+        let record = json(out.join("run.json"));
+        let studies = record["studies"].as_array().expect("studies");
+        for study in studies {
+            let folder = study["folder"].as_str().expect("folder");
+            let summary = json(out.join(folder).join("summary.json"));
+            assert_eq!(summary["status"], "complete", "{folder}");
+        }
+        let steps = record["steps"].as_array().expect("steps");
+        assert_eq!(steps.len(), planned_steps(DETERMINISTIC_WOB_KN.len()));
+        assert_eq!(
+            steps.last().and_then(|s| s["name"].as_str()),
+            Some("HTML report")
+        );
+        // A quick run is a smoke test: no estimate from its timings, no advice to pass the
+        // default sample count.
+        assert!(record["full_study_estimate_s"].is_null());
+        assert!(
+            html.contains("Without --quick"),
+            "the quick note is missing"
+        );
+        assert!(!html.contains("--samples 1000"), "advises the default");
 
         let first = std::fs::metadata(&index)
             .and_then(|m| m.modified())

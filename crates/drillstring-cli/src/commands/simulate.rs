@@ -1,18 +1,68 @@
 //! `drillstring simulate`: one deterministic run (Section 3.6.3) — summary, time series, plots.
 
-use crate::args::{SimulateArgs, case_table, quantity_flag, set_key};
 use crate::figures;
-use crate::output::{ensure_dir, print_json, write_json};
+use crate::input::{CaseArgs, Overrides};
+use crate::output::{OutputDir, SUMMARY, print_json, write_json};
 use crate::progress;
 use crate::table::Table;
 use anyhow::Result;
+use clap::Args;
 use drillstring::config::Case;
 use drillstring::integrate::SolverStats;
 use drillstring::simulate::{Model, ResponseSummary, Simulation, simulate, summarize};
 use drillstring::system::Observation;
-use drillstring::units::Dimension;
-use std::path::Path;
+use drillstring::units::{Dimension, parse_quantity};
+use std::path::PathBuf;
 use std::time::Instant;
+
+/// `drillstring simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    pub case: CaseArgs,
+    /// Top speed Ω (plain number: RPM), e.g. 95.5 or "10 rad/s".
+    #[arg(long, value_name = "SPEED")]
+    pub rpm: Option<String>,
+    /// Weight on bit WOB (plain number: kN), e.g. 100, 100kN or "22 klbf".
+    #[arg(long, value_name = "FORCE")]
+    pub wob: Option<String>,
+    /// Simulated time (plain number: s). A run shorter than the case's steady-state window
+    /// gets a window of 40 % of the run (said on stderr).
+    #[arg(long, value_name = "TIME")]
+    pub duration: Option<String>,
+    /// Output interval (plain number: s).
+    #[arg(long, value_name = "TIME")]
+    pub dt: Option<String>,
+    /// Reduced (modal) or full FE model.
+    #[arg(long, value_name = "KIND")]
+    pub model: Option<String>,
+    /// Include the geometric nonlinear stiffness K_g (full model only).
+    #[arg(long)]
+    pub nonlinear: bool,
+    /// Bit–rock law: tucker-wang, model-2 or rig-1dof.
+    #[arg(long, value_name = "NAME")]
+    pub law: Option<String>,
+    /// Print the summary as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Write summary.json, timeseries.parquet and plots here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Write into DIR even if another command wrote it (its files are removed first).
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Examples shown by `--help`.
+pub const EXAMPLES: &str = "Examples:
+  drillstring simulate --wob 100kN --out sim100
+  drillstring simulate --wob 65 --rpm 95.5 --json
+  drillstring simulate my_case.toml --model full --nonlinear --duration 100";
+
+/// Share of a shortened run that becomes its steady-state window.
+const SHORT_RUN_WINDOW_FRACTION: f64 = 0.4;
+/// The longest window given to a shortened run, s.
+const SHORT_RUN_WINDOW_MAX_S: f64 = 100.0;
 
 /// What `summary.json` holds.
 #[derive(Debug, serde::Serialize)]
@@ -50,50 +100,102 @@ pub struct SimulationReport {
     pub wall_time_s: f64,
 }
 
-/// Applies the operating-point flags to a case table.
-pub fn apply_flags(table: &mut toml::Table, args: &SimulateArgs) -> Result<()> {
-    let float = toml::Value::Float;
+/// Applies the operating-point flags to a case table and validates the case; a value the case
+/// rejects is reported under its flag.
+pub fn case_with_flags(mut table: toml::Table, args: &SimulateArgs) -> Result<Case> {
+    let mut flags = Overrides::default();
+    let t = &mut table;
     if let Some(rpm) = &args.rpm {
-        let v = quantity_flag("rpm", rpm, Dimension::AngularSpeed, "rpm")?;
-        set_key(table, "operation", "top_speed", float(v));
+        let unit = "rpm";
+        flags.quantity(
+            t,
+            "rpm",
+            rpm,
+            Dimension::AngularSpeed,
+            unit,
+            "operation",
+            "top_speed",
+        )?;
     }
     if let Some(wob) = &args.wob {
-        let v = quantity_flag("wob", wob, Dimension::Force, "kN")?;
-        set_key(table, "operation", "weight_on_bit", float(v));
+        let unit = "kN";
+        flags.quantity(
+            t,
+            "wob",
+            wob,
+            Dimension::Force,
+            unit,
+            "operation",
+            "weight_on_bit",
+        )?;
     }
     if let Some(d) = &args.duration {
-        let v = quantity_flag("duration", d, Dimension::Time, "s")?;
-        set_key(table, "simulation", "duration", float(v));
-        // A shorter run keeps a window that fits in it.
-        let window = table
+        let v = flags.quantity(
+            t,
+            "duration",
+            d,
+            Dimension::Time,
+            "s",
+            "simulation",
+            "duration",
+        )?;
+        let window = t
             .get("simulation")
             .and_then(|s| s.get("window"))
-            .and_then(|w| w.as_float().or_else(|| w.as_integer().map(|i| i as f64)));
-        if window.is_none_or(|w| w > v) {
-            set_key(table, "simulation", "window", float((v * 0.4).min(100.0)));
+            .and_then(seconds);
+        if let Some(w) = window.filter(|&w| w > v) {
+            let shorter = (v * SHORT_RUN_WINDOW_FRACTION).min(SHORT_RUN_WINDOW_MAX_S);
+            eprintln!(
+                "note: --duration {d} is shorter than the steady-state window ({w} s); the \
+                 window is {shorter} s ({:.0} % of the run)",
+                100.0 * SHORT_RUN_WINDOW_FRACTION
+            );
+            flags.set(
+                t,
+                "duration",
+                d,
+                "simulation",
+                "window",
+                toml::Value::Float(shorter),
+            );
         }
     }
     if let Some(dt) = &args.dt {
-        let v = quantity_flag("dt", dt, Dimension::Time, "s")?;
-        set_key(table, "simulation", "output_interval", float(v));
+        flags.quantity(
+            t,
+            "dt",
+            dt,
+            Dimension::Time,
+            "s",
+            "simulation",
+            "output_interval",
+        )?;
     }
+    let text = toml::Value::String;
     if let Some(kind) = &args.model {
-        set_key(table, "model", "kind", toml::Value::String(kind.clone()));
+        flags.set(t, "model", kind, "model", "kind", text(kind.clone()));
     } else if args.nonlinear {
-        set_key(table, "model", "kind", toml::Value::String("full".into()));
+        flags.set(t, "nonlinear", "", "model", "kind", text("full".into()));
     }
     if args.nonlinear {
-        set_key(
-            table,
-            "model",
-            "geometric_stiffness",
-            toml::Value::Boolean(true),
-        );
+        let on = toml::Value::Boolean(true);
+        flags.set(t, "nonlinear", "", "model", "geometric_stiffness", on);
     }
     if let Some(law) = &args.law {
-        set_key(table, "bit_rock", "law", toml::Value::String(law.clone()));
+        flags.set(t, "law", law, "bit_rock", "law", text(law.clone()));
     }
-    Ok(())
+    flags.case(table)
+}
+
+/// A time of the case table in seconds: a plain number, or a string with a unit; `None` if it
+/// is neither (the case's validation then names it).
+fn seconds(value: &toml::Value) -> Option<f64> {
+    match value {
+        toml::Value::Float(x) => Some(*x),
+        toml::Value::Integer(i) => Some(*i as f64),
+        toml::Value::String(s) => parse_quantity(s, Dimension::Time, "s").ok(),
+        _ => None,
+    }
 }
 
 /// Runs one deterministic simulation with a progress bar.
@@ -157,31 +259,30 @@ pub fn timeseries_table(obs: &[Observation]) -> Result<Table> {
         .f64("top_torque_n_m", col(|o| o.top_torque))
 }
 
-/// Writes the run's files and figures into `dir`; summary.json last, so its presence marks a
-/// complete run.
+/// Writes the run's files and figures into `dir`, `summary.json` last (see [`OutputDir`]).
 pub fn write_outputs(
-    dir: &Path,
+    dir: &OutputDir,
     case: &Case,
     sim: &Simulation,
     report: &SimulationReport,
 ) -> Result<()> {
-    ensure_dir(dir)?;
-    let summary_path = dir.join("summary.json");
-    if summary_path.exists() {
-        std::fs::remove_file(&summary_path)?;
-    }
-    timeseries_table(&sim.observations)?.write_parquet(&dir.join("timeseries.parquet"))?;
-    figures::render_simulation_figures(case, &sim.observations, &report.summary, dir)?;
-    write_json(&summary_path, report)
+    let staging = dir.stage()?;
+    timeseries_table(&sim.observations)?.write_parquet(&staging.join("timeseries.parquet"))?;
+    figures::render_simulation_figures(case, &sim.observations, &report.summary, staging.path())?;
+    write_json(&staging.join(SUMMARY), report)?;
+    staging.commit()
 }
 
 /// Runs the command.
 pub fn run(args: &SimulateArgs) -> Result<()> {
-    let mut table = case_table(args.case.config.as_deref())?;
-    apply_flags(&mut table, args)?;
-    let case = Case::from_table(table)?;
+    let out = args
+        .out
+        .as_deref()
+        .map(|dir| OutputDir::prepare(dir, "simulate", args.force))
+        .transpose()?;
+    let case = case_with_flags(args.case.table()?, args)?;
     let (sim, report) = run_case(&case, args.json)?;
-    if let Some(dir) = &args.out {
+    if let Some(dir) = &out {
         write_outputs(dir, &case, &sim, &report)?;
     }
     if args.json {

@@ -2,13 +2,13 @@
 //! of several, or paired with `--zip`) — damping (Figs 3.33/3.34), the bit–rock coefficients
 //! b1…b5 (Figs 3.35–3.41), the stochastic parameters (cases C1–C3, Figs 4.34/4.35), W̄ob, Ω.
 
-use crate::args::{BadInput, CaseArgs, case_table, set_key};
 use crate::commands::grid_runner::{
     DETERMINISTIC_SCALARS, GridRun, STOCHASTIC_SCALARS, Schedule, deterministic_outcome, run_grid,
     stochastic_outcome,
 };
 use crate::figures;
-use crate::output::write_json;
+use crate::input::{BadInput, CaseArgs, set_key};
+use crate::output::{OutputDir, SUMMARY, write_json};
 use crate::table::Table;
 use anyhow::{Context, Result};
 use clap::Args;
@@ -42,7 +42,19 @@ pub struct SweepArgs {
     /// into it resumes.
     #[arg(long, value_name = "DIR", default_value = "sweep")]
     pub out: PathBuf,
+    /// Write into DIR even if another command wrote it (its files are removed first).
+    #[arg(long)]
+    pub force: bool,
 }
+
+/// Examples shown by `--help`.
+pub const EXAMPLES: &str = "Examples:
+  drillstring sweep --set damping.alpha=0.1,0.4 --set damping.beta=8e-5,0.008 \\
+      --zip
+  drillstring sweep --set bit_rock.tucker_wang.b4=7.63e6,9.537e6,11.44e6 \\
+      --out sweep-b4
+  drillstring sweep --set stochastic.process=ou,cp \\
+      --set operation.weight_on_bit=68kN,100kN --samples 200";
 
 /// One row of `summary.json`.
 #[derive(Debug, serde::Serialize)]
@@ -70,7 +82,8 @@ struct SweepReport {
 
 /// Runs the command.
 pub fn run(args: &SweepArgs) -> Result<()> {
-    let (points, result, report) = execute(args)?;
+    let dir = OutputDir::prepare(&args.out, "sweep", args.force)?;
+    let (points, result, report) = execute(args, &dir)?;
     let names: &[&str] = if args.samples.is_some() {
         &STOCHASTIC_SCALARS[..6]
     } else {
@@ -99,8 +112,8 @@ pub fn run(args: &SweepArgs) -> Result<()> {
 }
 
 /// Runs (or resumes) the sweep and writes its files.
-fn execute(args: &SweepArgs) -> Result<(Vec<StudyPoint>, GridRun, SweepReport)> {
-    let mut table = case_table(args.case.config.as_deref())?;
+fn execute(args: &SweepArgs, dir: &OutputDir) -> Result<(Vec<StudyPoint>, GridRun, SweepReport)> {
+    let mut table = args.case.table()?;
     let stochastic = args.samples.is_some();
     if let Some(n) = args.samples {
         let n = i64::try_from(n).map_err(|_| BadInput(format!("--samples {n}: too large")))?;
@@ -129,12 +142,7 @@ fn execute(args: &SweepArgs) -> Result<(Vec<StudyPoint>, GridRun, SweepReport)> 
     } else {
         ("sweep-deterministic", Schedule::Parallel)
     };
-    let dir = &args.out;
-    let summary_path = dir.join("summary.json");
-    if summary_path.exists() {
-        std::fs::remove_file(&summary_path)
-            .with_context(|| format!("cannot remove {}", summary_path.display()))?;
-    }
+    dir.retract_summary()?;
     let run_point = |p: &StudyPoint| {
         if stochastic {
             stochastic_outcome(&p.case, true)
@@ -182,7 +190,7 @@ fn execute(args: &SweepArgs) -> Result<(Vec<StudyPoint>, GridRun, SweepReport)> 
             stochastic,
             law_sweep: keys.iter().any(|k| k.starts_with("bit_rock.")),
         },
-        dir,
+        dir.path(),
     )?;
 
     let failed = result.outcomes.iter().filter(|o| !o.is_complete()).count();
@@ -217,7 +225,8 @@ fn execute(args: &SweepArgs) -> Result<(Vec<StudyPoint>, GridRun, SweepReport)> 
             })
             .collect(),
     };
-    write_json(&summary_path, &report)?;
+    dir.claim_contents()?;
+    write_json(&dir.join(SUMMARY), &report)?;
     Ok((points, result, report))
 }
 
@@ -239,20 +248,25 @@ mod tests {
 
     fn args(set: &[&str]) -> SweepArgs {
         SweepArgs {
-            case: CaseArgs { config: None },
+            case: CaseArgs::default(),
             set: set.iter().map(|s| s.to_string()).collect(),
             zip: false,
             samples: None,
             seed: None,
             quiet: true,
             out: std::env::temp_dir().join(format!("drillstring-sweep-{}", std::process::id())),
+            force: false,
         }
+    }
+
+    fn execute(a: &SweepArgs) -> Result<(Vec<StudyPoint>, GridRun, SweepReport)> {
+        super::execute(a, &OutputDir::prepare(&a.out, "sweep", false)?)
     }
 
     #[test]
     fn unknown_set_keys_are_bad_input_naming_the_closest_key() {
         let err = execute(&args(&["damping.alfa=0.1,0.4"])).unwrap_err();
-        assert!(crate::args::is_bad_input(&err), "{err:#}");
+        assert!(crate::input::is_bad_input(&err), "{err:#}");
         assert!(
             format!("{err:#}").contains("did you mean `damping.alpha`"),
             "{err:#}"
@@ -263,9 +277,9 @@ mod tests {
             "{err:#}"
         );
         let err = execute(&args(&["stochastic.ou.b2=0.05,5"])).unwrap_err();
-        assert!(crate::args::is_bad_input(&err), "{err:#}");
+        assert!(crate::input::is_bad_input(&err), "{err:#}");
         assert!(format!("{err:#}").contains("stochastic.ou.b2"), "{err:#}");
         let err = execute(&args(&["damping.alpha"])).unwrap_err();
-        assert!(crate::args::is_bad_input(&err), "{err:#}");
+        assert!(crate::input::is_bad_input(&err), "{err:#}");
     }
 }

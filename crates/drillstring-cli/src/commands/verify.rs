@@ -2,8 +2,8 @@
 //! versus Stratonovich, OU moments and spectrum, E[A4] = a4m) and the step-size convergence of
 //! the default scheme on the drill-string case, as a table or JSON.
 
-use crate::args::{CaseArgs, case_table};
-use crate::output::{ensure_dir, print_json, write_json};
+use crate::input::CaseArgs;
+use crate::output::{OutputDir, SUMMARY, print_json, write_json};
 use anyhow::{Result, bail};
 use clap::Args;
 use drillstring::config::Case;
@@ -28,14 +28,24 @@ pub struct VerifyArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
-    /// Also write the report as verify.json here.
+    /// Also write the report as summary.json here.
     #[arg(long, value_name = "DIR")]
     pub out: Option<std::path::PathBuf>,
+    /// Write into DIR even if another command wrote it (its files are removed first).
+    #[arg(long)]
+    pub force: bool,
 }
+
+/// Examples shown by `--help`.
+pub const EXAMPLES: &str = "Examples:
+  drillstring verify
+  drillstring verify --json --out verification/";
 
 /// The whole report.
 #[derive(Debug, serde::Serialize)]
 pub struct VerifyReport {
+    /// "complete" once every check ran (whether or not it passed: see `passed`).
+    pub status: &'static str,
     /// Appendix B and Chapter 4 checks.
     pub checks: Vec<CheckReport>,
     /// Δ-convergence of the schemes on the drill-string case (Section 4.3 protocol, OU).
@@ -52,7 +62,12 @@ const FINEST_DT: f64 = 1.25e-4;
 
 /// Runs the command.
 pub fn run(args: &VerifyArgs) -> Result<()> {
-    let case = Case::from_table(case_table(args.case.config.as_deref())?)?;
+    let out = args
+        .out
+        .as_deref()
+        .map(|dir| OutputDir::prepare(dir, "verify", args.force))
+        .transpose()?;
+    let case = Case::from_table(args.case.table()?)?;
     let checks = run_all(args.seed);
     let mc = MonteCarlo::new(&case, &case.stochastic.ou)?;
     let rows = step_convergence(
@@ -68,14 +83,16 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
     );
     let passed = checks.iter().all(|c| c.passed);
     let report = VerifyReport {
+        status: "complete",
         checks,
         step_convergence: rows,
         finest_dt_s: FINEST_DT,
         passed,
     };
-    if let Some(dir) = &args.out {
-        ensure_dir(dir)?;
-        write_json(&dir.join("verify.json"), &report)?;
+    if let Some(dir) = &out {
+        let staging = dir.stage()?;
+        write_json(&staging.join(SUMMARY), &report)?;
+        staging.commit()?;
     }
     if args.json {
         print_json(&report)?;
@@ -116,6 +133,10 @@ fn print_report(report: &VerifyReport, args: &VerifyArgs) {
     println!(
         "{:<22} {:>10} {:>14} {:>22} {:>7}",
         "scheme", "Δ (s)", "mean S_ss (%)", "mean |ΔS_ss| (points)", "failed"
+    );
+    println!(
+        "(means over the samples that completed at both this Δ and the reference; failed \
+         samples are counted, not averaged)"
     );
     for r in &report.step_convergence {
         println!(

@@ -7,47 +7,61 @@
 //! Failed samples are left out everywhere, as in the statistics; a figure that needs a completed
 //! sample is not drawn when there is none.
 
-use super::{HEADROOM, PSD_DECADES, PSD_MAX_HZ, bit_speed_axis, kilo, line, time_axis};
-use crate::commands::mc::Ensemble;
+use super::style::{HEADROOM, PSD_DECADES, PSD_MAX_HZ, bit_speed_axis, kilo, line, time_axis};
 use crate::plot::{Band, Figure, Heatmap, Panel, Series, Style, render, render_heatmap};
 use anyhow::Result;
-use drillstring::ensemble::{Envelope, SampleResult};
+use drillstring::ensemble::{EnsembleStatistics, Envelope, SampleResult};
 use drillstring::simulate::MIN_DOMINANT_FREQUENCY_HZ;
-use drillstring::stats::{Psd, dominant_frequency, quantile_sorted, spectrogram};
+use drillstring::stats::{BinnedQuantiles, Psd, dominant_frequency, stick_slip_spectrogram};
 use std::f64::consts::PI;
 use std::path::Path;
 
 /// Length of the A4 figure, s from the start of the stochastic window: long enough for several
 /// stick-slip cycles (about 6 s at 100 kN), short enough that single realizations stay legible.
 const CUTTING_COEFFICIENT_WINDOW_S: f64 = 50.0;
-/// Realizations of A4 drawn over its envelope (Fig 4.8b shows five, Fig 4.13 three).
-const CUTTING_COEFFICIENT_REALIZATIONS: usize = 3;
 /// Headroom of the A4 figure, in multiples of the data range: its legend has five rows.
 const CUTTING_COEFFICIENT_HEADROOM: f64 = 1.5;
 /// Length of the realization drawn over the TOB envelope, s: three stick-slip loops at 100 kN;
 /// the whole window would hide the envelope.
 const TOB_REALIZATION_S: f64 = 20.0;
-/// Bit-speed bins of the TOB envelope.
-const TOB_BINS: usize = 60;
-/// Fewest TOB values for a bin's quantiles; sparser bins (the rare fastest speeds) are left out.
-const TOB_MIN_PER_BIN: usize = 20;
-/// Spectrogram segment, s: 0.05 Hz resolution, enough to place stick-slip (about 0.17 Hz) and
-/// its harmonics.
-const SPECTROGRAM_SEGMENT_S: f64 = 20.0;
-/// Spectrogram hop, s.
-const SPECTROGRAM_HOP_S: f64 = 1.0;
 /// Decades of spectrogram power shown below its maximum; the colour scale would otherwise be
 /// spent on isolated troughs.
 const SPECTROGRAM_DECADES: f64 = 4.0;
 /// Palette index of the deterministic response (black).
 const DETERMINISTIC_COLOR: usize = 6;
 
+/// What the figures of one process's ensemble are drawn from.
+#[derive(Debug, Clone, Copy)]
+pub struct EnsembleData<'a> {
+    /// "ou" or "cp".
+    pub key: &'a str,
+    /// The completed samples drawn one by one, in index order: the first in the bit-speed,
+    /// bit–rock and spectrogram figures, all over the cutting coefficient's envelope.
+    pub drawn: &'a [&'a SampleResult],
+    /// The reduction over all samples.
+    pub stats: &'a EnsembleStatistics,
+    /// Median and 95 % band of TOB per bit-speed bin, N m over rad/s (Figs 4.24, 4.28).
+    pub torque_speed: &'a BinnedQuantiles,
+    /// Output times of the traces, s.
+    pub time: &'a [f64],
+    /// Bit speed of the deterministic continuation (A4 ≡ a4m) at `time`, rad/s.
+    pub deterministic_bit_speed: &'a [f64],
+    /// Deterministic S_ss over the stochastic window, %.
+    pub deterministic_severity_pct: f64,
+    /// Mean cutting coefficient a4m of Eq (4.2), N rad.
+    pub a4m: f64,
+    /// Ω, RPM.
+    pub top_speed_rpm: f64,
+    /// WOB, N.
+    pub weight_on_bit_n: f64,
+}
+
 /// Renders the ensemble figures (PNG and SVG) of `ensembles` into `dir`: per process
 /// `bit_speed_envelope_<p>`, `axial_speed_envelope_<p>`, `realization_<p>`,
 /// `tob_vs_speed_envelope_<p>`, `cutting_coefficient_<p>` and `psd_envelope_<p>`, for the CP
 /// process `cutting_coefficient_spectrogram_cp`, and over all processes `severity_ecdf` and
 /// `convergence`.
-pub fn render_ensemble_figures(ensembles: &[Ensemble], dir: &Path) -> Result<()> {
+pub fn render_ensemble_figures(ensembles: &[EnsembleData<'_>], dir: &Path) -> Result<()> {
     for (i, e) in ensembles.iter().enumerate() {
         let p = Process::new(e, i);
         let key = p.key;
@@ -67,7 +81,7 @@ pub fn render_ensemble_figures(ensembles: &[Ensemble], dir: &Path) -> Result<()>
             &format!("cutting_coefficient_{key}"),
         )?;
         render(&psd_envelope(&p), dir, &format!("psd_envelope_{key}"))?;
-        if let Some(sample) = p.completed().next() {
+        if let Some(sample) = p.e.drawn.first().copied() {
             render(&realization(&p, sample), dir, &format!("realization_{key}"))?;
             render(
                 &tob_vs_speed_envelope(&p, sample),
@@ -90,27 +104,23 @@ pub fn render_ensemble_figures(ensembles: &[Ensemble], dir: &Path) -> Result<()>
 
 /// One process's ensemble with what its figures share: colour, name and title.
 struct Process<'a> {
-    e: &'a Ensemble,
-    key: &'static str,
+    e: &'a EnsembleData<'a>,
+    key: &'a str,
     /// Palette index of this process, the same in every figure.
     color: usize,
 }
 
 impl<'a> Process<'a> {
-    fn new(e: &'a Ensemble, index: usize) -> Process<'a> {
+    fn new(e: &'a EnsembleData<'a>, index: usize) -> Process<'a> {
         Process {
             e,
-            key: e.summary.process.name,
+            key: e.key,
             color: index,
         }
     }
 
-    fn completed(&self) -> impl Iterator<Item = &'a SampleResult> {
-        self.e.samples.iter().filter(|s| s.completed())
-    }
-
     fn top_speed(&self) -> f64 {
-        self.e.summary.top_speed_rpm * PI / 30.0
+        self.e.top_speed_rpm * PI / 30.0
     }
 
     /// "Bit speed, CP process: Ω = 95.5 RPM, WOB = 100 kN, 40 samples". "WOB" rather than
@@ -125,14 +135,14 @@ impl<'a> Process<'a> {
 
     /// "Sample 0 of 40, CP process: Ω = 95.5 RPM, WOB = 100 kN" for a figure of one sample.
     fn sample_title(&self, what: &str, sample: &SampleResult) -> String {
-        let s = &self.e.summary;
+        let e = self.e;
         format!(
             "{what} {} of {}, {}: Ω = {:.1} RPM, WOB = {:.0} kN",
             sample.index,
-            s.samples,
+            e.stats.samples,
             process_label(self.key),
-            s.top_speed_rpm,
-            kilo(s.weight_on_bit_n)
+            e.top_speed_rpm,
+            kilo(e.weight_on_bit_n)
         )
     }
 
@@ -160,23 +170,24 @@ fn process_label(key: &str) -> String {
 }
 
 /// "Ω = 95.5 RPM, WOB = 100 kN, 40 samples", or "38 of 40 samples" when some failed.
-fn operating_point(e: &Ensemble) -> String {
+fn operating_point(e: &EnsembleData<'_>) -> String {
     format!(
         "Ω = {:.1} RPM, WOB = {:.0} kN, {}",
-        e.summary.top_speed_rpm,
-        kilo(e.summary.weight_on_bit_n),
+        e.top_speed_rpm,
+        kilo(e.weight_on_bit_n),
         sample_count(e)
     )
 }
 
-fn sample_count(e: &Ensemble) -> String {
-    let s = &e.summary;
-    let done = s.samples - s.failed;
-    let noun = if s.samples == 1 { "sample" } else { "samples" };
-    if s.failed == 0 {
+fn sample_count(e: &EnsembleData<'_>) -> String {
+    let samples = e.stats.samples;
+    let failed = e.stats.failures.len() as u64;
+    let done = samples - failed;
+    let noun = if samples == 1 { "sample" } else { "samples" };
+    if failed == 0 {
         format!("{done} {noun}")
     } else {
-        format!("{done} of {} {noun}", s.samples)
+        format!("{done} of {samples} {noun}")
     }
 }
 
@@ -258,7 +269,7 @@ fn bit_speed_envelope(p: &Process<'_>) -> Figure {
         s.bit_speed
             .q975
             .iter()
-            .chain(&p.e.deterministic_bit_speed)
+            .chain(p.e.deterministic_bit_speed)
             .copied(),
     ));
     panel.hlines = vec![(p.top_speed(), "Ω".into())];
@@ -326,54 +337,16 @@ fn realization(p: &Process<'_>, sample: &SampleResult) -> Figure {
     }
 }
 
-/// Median and 95 % band of TOB per bit-speed bin over every completed sample's trace, in kN m:
-/// bin centres, median, 2.5 % and 97.5 % quantiles; NaN where a bin is too sparse.
-fn binned_tob(p: &Process<'_>) -> [Vec<f64>; 4] {
-    let pairs = || {
-        p.completed().flat_map(|s| {
-            s.trace
-                .bit_speed
-                .iter()
-                .zip(&s.trace.torque_on_bit)
-                .map(|(&w, &t)| (f64::from(w), kilo(f64::from(t))))
-        })
-    };
-    let (lo, hi) = pairs()
-        .map(|(w, _)| w)
-        .filter(|w| w.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), w| {
-            (lo.min(w), hi.max(w))
-        });
-    if hi <= lo {
-        return Default::default();
-    }
-    let width = (hi - lo) / TOB_BINS as f64;
-    let mut bins = vec![Vec::new(); TOB_BINS];
-    for (w, t) in pairs().filter(|(w, t)| w.is_finite() && t.is_finite()) {
-        let k = (((w - lo) / width) as usize).min(TOB_BINS - 1);
-        bins[k].push(t);
-    }
-    let mut out: [Vec<f64>; 4] = Default::default();
-    for (k, bin) in bins.iter_mut().enumerate() {
-        bin.sort_by(f64::total_cmp);
-        let enough = bin.len() >= TOB_MIN_PER_BIN;
-        let q = |p: f64| {
-            if enough {
-                quantile_sorted(bin, p)
-            } else {
-                f64::NAN
-            }
-        };
-        out[0].push(lo + (k as f64 + 0.5) * width);
-        out[1].push(q(0.5));
-        out[2].push(q(0.025));
-        out[3].push(q(0.975));
-    }
-    out
-}
-
 fn tob_vs_speed_envelope(p: &Process<'_>, sample: &SampleResult) -> Figure {
-    let [w, median, lower, upper] = binned_tob(p);
+    let g = p.e.torque_speed;
+    let kilo_all =
+        |v: Option<&Vec<f64>>| v.map_or(Vec::new(), |v| v.iter().map(|&t| kilo(t)).collect());
+    let (median, lower, upper) = (
+        kilo_all(g.quantiles.first()),
+        kilo_all(g.quantiles.get(1)),
+        kilo_all(g.quantiles.get(2)),
+    );
+    let w = g.centre.clone();
     let tr = &sample.trace;
     let t = p.time(tr.bit_speed.len());
     let (t0, t1) = span(&t).unwrap_or_default();
@@ -426,21 +399,21 @@ fn cutting_coefficient(p: &Process<'_>) -> Figure {
     let three_sigma: Vec<f64> = env.std[..n].iter().map(|&d| mega(3.0 * d)).collect();
     let lower: Vec<f64> = mean.iter().zip(&three_sigma).map(|(m, d)| m - d).collect();
     let upper: Vec<f64> = mean.iter().zip(&three_sigma).map(|(m, d)| m + d).collect();
-    let mut series: Vec<Series> = p
-        .completed()
-        .take(CUTTING_COEFFICIENT_REALIZATIONS)
-        .enumerate()
-        .map(|(k, sample)| {
-            let a4 = &sample.trace.cutting_coefficient;
-            let m = n.min(a4.len());
-            thin(
-                format!("sample {}", sample.index),
-                t[..m].to_vec(),
-                a4[..m].iter().map(|&v| mega(f64::from(v))).collect(),
-                (p.color + 2 + k) % DETERMINISTIC_COLOR,
-            )
-        })
-        .collect();
+    let mut series: Vec<Series> =
+        p.e.drawn
+            .iter()
+            .enumerate()
+            .map(|(k, sample)| {
+                let a4 = &sample.trace.cutting_coefficient;
+                let m = n.min(a4.len());
+                thin(
+                    format!("sample {}", sample.index),
+                    t[..m].to_vec(),
+                    a4[..m].iter().map(|&v| mega(f64::from(v))).collect(),
+                    (p.color + 2 + k) % DETERMINISTIC_COLOR,
+                )
+            })
+            .collect();
     let y_range = fit_with_headroom(
         series
             .iter()
@@ -450,7 +423,7 @@ fn cutting_coefficient(p: &Process<'_>) -> Figure {
             .copied(),
     );
     series.push(line("mean μ_A4", t.clone(), mean, p.color));
-    let a4m = mega(p.e.mean_cutting_coefficient);
+    let a4m = mega(p.e.a4m);
     Figure {
         title: p.title("Cutting coefficient"),
         panels: vec![Panel {
@@ -557,9 +530,7 @@ fn cutting_coefficient_spectrogram(p: &Process<'_>, sample: &SampleResult) -> He
         .iter()
         .map(|&v| f64::from(v))
         .collect();
-    let segment = ((SPECTROGRAM_SEGMENT_S * fs).round() as usize).max(2);
-    let hop = ((SPECTROGRAM_HOP_S * fs).round() as usize).max(1);
-    let sg = spectrogram(&a4, fs, segment, hop);
+    let sg = stick_slip_spectrogram(&a4, fs);
     // The 0 Hz bin holds only what the segment's mean removal left over.
     let rows: Vec<usize> = (0..sg.frequency_hz.len())
         .filter(|&k| sg.frequency_hz[k] > 0.0 && sg.frequency_hz[k] <= PSD_MAX_HZ)
@@ -594,7 +565,7 @@ fn cutting_coefficient_spectrogram(p: &Process<'_>, sample: &SampleResult) -> He
 }
 
 /// "OU: 40 samples; CP: 38 of 40 samples" when the counts differ, else one count.
-fn operating_points(ensembles: &[Ensemble]) -> String {
+fn operating_points(ensembles: &[EnsembleData<'_>]) -> String {
     let Some(first) = ensembles.first() else {
         return String::new();
     };
@@ -605,18 +576,18 @@ fn operating_points(ensembles: &[Ensemble]) -> String {
         let each: Vec<String> = ensembles
             .iter()
             .zip(&counts)
-            .map(|(e, c)| format!("{} {c}", e.summary.process.name.to_uppercase()))
+            .map(|(e, c)| format!("{} {c}", e.key.to_uppercase()))
             .collect();
         format!(
             "Ω = {:.1} RPM, WOB = {:.0} kN, {}",
-            first.summary.top_speed_rpm,
-            kilo(first.summary.weight_on_bit_n),
+            first.top_speed_rpm,
+            kilo(first.weight_on_bit_n),
             each.join(", ")
         )
     }
 }
 
-fn severity_ecdf(ensembles: &[Ensemble]) -> Figure {
+fn severity_ecdf(ensembles: &[EnsembleData<'_>]) -> Figure {
     let mut series = Vec::new();
     let mut all = Vec::new();
     for (i, e) in ensembles.iter().enumerate() {
@@ -632,7 +603,7 @@ fn severity_ecdf(ensembles: &[Ensemble]) -> Figure {
         x.push(last + pad);
         y.push(1.0);
         series.push(Series {
-            name: process_label(e.summary.process.name),
+            name: process_label(e.key),
             x,
             y,
             style: Style::Step,
@@ -641,7 +612,7 @@ fn severity_ecdf(ensembles: &[Ensemble]) -> Figure {
     }
     let mut vlines: Vec<(f64, String)> = Vec::new();
     for e in ensembles {
-        let det = e.summary.deterministic_stick_slip_severity_pct;
+        let det = e.deterministic_severity_pct;
         // The deterministic run is the same for every process (A4 ≡ a4m): one line.
         if det.is_finite() && !vlines.iter().any(|(v, _)| (v - det).abs() < 1e-9) {
             vlines.push((det, format!("deterministic {det:.1} %")));
@@ -677,14 +648,14 @@ fn severity_ecdf(ensembles: &[Ensemble]) -> Figure {
     }
 }
 
-fn convergence(ensembles: &[Ensemble]) -> Figure {
+fn convergence(ensembles: &[EnsembleData<'_>]) -> Figure {
     let series = ensembles
         .iter()
         .enumerate()
         .map(|(i, e)| {
             let conv = &e.stats.convergence;
             Series {
-                name: process_label(e.summary.process.name),
+                name: process_label(e.key),
                 x: (1..=conv.len()).map(|k| k as f64).collect(),
                 y: conv.clone(),
                 // A line through one or two points hardly shows.

@@ -1,11 +1,12 @@
 //! Figures of `drillstring modes --out`: mode shapes (Figs 3.11–3.16), the prestress strain
 //! (Fig 3.18) and the mesh convergence of the 20th natural frequency (Fig 3.5).
 
-use super::depth_axis;
+use super::style::depth_axis;
 use crate::plot::{Figure, Panel, Series, Style, render};
 use anyhow::Result;
 use drillstring::config::Case;
 use drillstring::fe::FeModel;
+use drillstring::mesh::MeshLevel;
 use drillstring::modal::{ModalAnalysis, ModeKind};
 use std::path::Path;
 
@@ -30,8 +31,8 @@ pub struct ModalResults<'a> {
     pub strain: &'a [f64],
     /// Height of the neutral point above the bit, m.
     pub neutral_point_m: f64,
-    /// Mesh convergence rows: (elements, f₂₀ in Hz, relative change from the previous mesh).
-    pub convergence: &'a [(usize, f64, f64)],
+    /// The mesh convergence of the 20th natural frequency (Fig 3.5).
+    pub convergence: &'a [MeshLevel],
 }
 
 /// Renders `mode_shapes_torsional`, `mode_shapes_axial`, `prestress_strain` and
@@ -164,9 +165,9 @@ fn prestress_strain(r: &ModalResults<'_>) -> Figure {
     }
 }
 
-fn mesh_convergence(rows: &[(usize, f64, f64)], case_mesh: usize) -> Figure {
-    let x: Vec<f64> = rows.iter().map(|r| r.0 as f64).collect();
-    let y: Vec<f64> = rows.iter().map(|r| 100.0 * r.2).collect();
+fn mesh_convergence(levels: &[MeshLevel], case_mesh: usize) -> Figure {
+    let x: Vec<f64> = levels.iter().map(|l| l.elements as f64).collect();
+    let y: Vec<f64> = levels.iter().map(|l| 100.0 * l.relative_change).collect();
     Figure {
         title: "Mesh convergence of the 20th natural frequency".into(),
         panels: vec![Panel {

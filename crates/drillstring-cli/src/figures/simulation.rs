@@ -2,7 +2,7 @@
 //! 3.23, 3.28, 3.29), the phase portrait (Fig 3.26), the bit–rock interaction graph (Fig 3.30)
 //! and the spectra of the bit speeds (Figs 3.21, 3.31).
 
-use super::{
+use super::style::{
     HEADROOM, PSD_DECADES, PSD_MAX_HZ, bit_speed_axis, from_zero, kilo, line, time_axis,
     torque_axis,
 };
@@ -319,5 +319,38 @@ fn psd(h: &History<'_>) -> Figure {
         ],
         height: 800,
         ..Figure::default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_support::{assert_figures, temp_dir};
+    use drillstring::simulate::{Model, simulate, summarize};
+
+    #[test]
+    fn simulate_writes_every_figure() {
+        let case = Case::from_toml("[simulation]\nduration = 20\nwindow = 10\n").expect("case");
+        let sim = simulate(&Model::new(&case), &mut |_| {}).expect("simulation");
+        let summary = summarize(
+            &sim.observations,
+            case.operation.top_speed,
+            case.simulation.window,
+            case.simulation.stuck_speed,
+        );
+        let dir = temp_dir("sim-figures");
+        render_simulation_figures(&case, &sim.observations, &summary, &dir).expect("figures");
+        assert_figures(
+            &dir,
+            &[
+                ("bit_speed", "Time (s)"),
+                ("phase_portrait", "Twist"),
+                ("torques", "Torque (kN m)"),
+                ("bit_panel", "Depth of cut (mm/rev)"),
+                ("tob_vs_speed", "f_bit = 0"),
+                ("psd", "Frequency (Hz)"),
+            ],
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

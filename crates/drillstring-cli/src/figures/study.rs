@@ -3,8 +3,8 @@
 //! curves (Figs 3.35–3.37, 3.39–3.40), bit-speed overlays (Figs 3.38, 3.41) and ECDFs of S_ss
 //! (Figs 4.33, 4.35).
 
-use super::kilo;
-use crate::commands::grid_runner::Outcome;
+use super::style::{kilo, time_axis};
+use crate::outcome::Outcome;
 use crate::plot::{Band, Figure, Heatmap, Panel, Series, Style, render, render_heatmap};
 use anyhow::Result;
 use drillstring::bit_rock::law_from_settings;
@@ -345,7 +345,7 @@ pub fn render_sweep_figures(d: &SweepData<'_>, dir: &Path) -> Result<()> {
             &Figure {
                 title: "Bit speed, end of the steady-state window".into(),
                 panels: vec![Panel {
-                    x_label: super::time_axis(),
+                    x_label: time_axis(),
                     y_label: "Bit speed (rad/s)".into(),
                     y_range: headroom(&series),
                     series,

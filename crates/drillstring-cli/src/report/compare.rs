@@ -1,8 +1,8 @@
 //! The comparison table: the numbers of SPEC §5 (the dissertation's values, constants here)
 //! beside this run's values, each read from a study's summary.json, with the difference.
 
-use super::Loaded;
 use super::html::{Cell, file_link, table};
+use super::record::Loaded;
 
 /// Flexible modes of Table 3.2 used by the reduced model: frequency (Hz) and type.
 const MODES_HZ: [(f64, &str); 11] = [
@@ -380,7 +380,7 @@ pub fn section(l: &Loaded) -> String {
          run's, each read from the summary.json linked in the last column. {agree} of {} agree \
          within the stated tolerance. {}</p>",
         rows.len(),
-        super::html::escape(&super::sample_note(&l.record))
+        super::html::escape(&super::record::sample_note(&l.record))
     );
     let classes: Vec<&str> = rows
         .iter()

@@ -9,14 +9,15 @@
 mod compare;
 mod html;
 mod model;
+mod record;
 
-use crate::commands::run::{RunRecord, StudyRecord};
+pub use record::{Loaded, RunRecord, StepRecord, StudyRecord, sample_note, severity_rows};
+
 use crate::table::atomic_write;
 use anyhow::{Context, Result};
 use drillstring::config::Case;
 use html::{Cell, escape, figure, inline_svg, section, table};
 use serde_json::Value;
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -45,118 +46,6 @@ pub const SECTION_IDS: [&str; 9] = {
     ids
 };
 
-/// A run's record and every study's summary.json, parsed.
-pub struct Loaded {
-    /// How the run was made.
-    pub record: RunRecord,
-    dir: PathBuf,
-    summaries: BTreeMap<String, Value>,
-}
-
-impl Loaded {
-    /// Reads `summary.json` of every study of `record` under `dir`.
-    pub fn load(dir: &Path, record: RunRecord) -> Result<Loaded> {
-        let mut summaries = BTreeMap::new();
-        for s in &record.studies {
-            let path = dir.join(&s.folder).join("summary.json");
-            let text = std::fs::read_to_string(&path)
-                .with_context(|| format!("cannot read {}", path.display()))?;
-            let value: Value = serde_json::from_str(&text)
-                .with_context(|| format!("{} is not valid JSON", path.display()))?;
-            summaries.insert(s.folder.clone(), value);
-        }
-        Ok(Loaded {
-            record,
-            dir: dir.to_path_buf(),
-            summaries,
-        })
-    }
-
-    /// The value at a JSON pointer (`/ou/samples`) of a study's summary.
-    fn get(&self, folder: &str, pointer: &str) -> Option<&Value> {
-        self.summaries.get(folder)?.pointer(pointer)
-    }
-
-    /// A number of a study's summary.
-    fn num(&self, folder: &str, pointer: &str) -> Option<f64> {
-        self.get(folder, pointer)?.as_f64()
-    }
-
-    /// The studies of one kind, in run order.
-    fn studies(&self, kind: &str) -> impl Iterator<Item = &StudyRecord> {
-        self.record.studies.iter().filter(move |s| s.kind == kind)
-    }
-
-    /// The folder of the reduced deterministic run, or the ensembles, at a W̄ob.
-    fn folder_at(&self, kind: &str, wob_kn: f64, model: Option<&str>) -> Option<&str> {
-        self.studies(kind)
-            .find(|s| s.weight_on_bit_kn == Some(wob_kn) && s.model.as_deref() == model)
-            .map(|s| s.folder.as_str())
-    }
-
-    /// Ω of the study, RPM, as the ensembles recorded it.
-    pub fn top_speed_rpm(&self) -> f64 {
-        self.studies("ensembles")
-            .find_map(|s| self.num(&s.folder, "/ou/top_speed_rpm"))
-            .unwrap_or(f64::NAN)
-    }
-}
-
-/// S_ss at one W̄ob: deterministic over the stochastic window, and mean ± std of OU and CP.
-pub struct SeverityRow {
-    /// W̄ob, kN.
-    pub weight_on_bit_kn: f64,
-    /// Deterministic S_ss, %.
-    pub deterministic: Option<f64>,
-    /// OU mean and standard deviation, %.
-    pub ou: Option<(f64, f64)>,
-    /// CP mean and standard deviation, %.
-    pub cp: Option<(f64, f64)>,
-}
-
-/// S_ss deterministic vs stochastic for every ensemble W̄ob.
-pub fn severity_rows(l: &Loaded) -> Vec<SeverityRow> {
-    l.studies("ensembles")
-        .map(|s| {
-            let f = s.folder.as_str();
-            let stat = |p: &str| {
-                Some((
-                    l.num(f, &format!("/{p}/stick_slip_severity_pct/mean"))?,
-                    l.num(f, &format!("/{p}/stick_slip_severity_pct/std"))?,
-                ))
-            };
-            SeverityRow {
-                weight_on_bit_kn: s.weight_on_bit_kn.unwrap_or(f64::NAN),
-                deterministic: l.num(f, "/ou/deterministic_stick_slip_severity_pct"),
-                ou: stat("ou"),
-                cp: stat("cp"),
-            }
-        })
-        .collect()
-}
-
-/// "N samples per ensemble (the dissertation used 1000; …)".
-pub fn sample_note(r: &RunRecord) -> String {
-    if r.samples >= r.dissertation_samples {
-        return format!(
-            "{} samples per ensemble, as in the dissertation ({}).",
-            r.samples, r.dissertation_samples
-        );
-    }
-    format!(
-        "{} samples per ensemble{} (the dissertation used {n}; use --samples {n} for the full \
-         study, ≈ {:.0} s on this machine).",
-        r.samples,
-        if r.quick {
-            ", shortened stochastic runs (--quick)"
-        } else {
-            ""
-        },
-        r.full_study_estimate_s,
-        n = r.dissertation_samples,
-    )
-}
-
 /// A figure of a study folder: stem, caption (with the dissertation's figure numbers) and the
 /// data files behind it.
 struct FigureSpec {
@@ -183,7 +72,10 @@ impl FigureSpec {
 fn figures(l: &Loaded, study: &StudyRecord, specs: &[FigureSpec]) -> Result<String> {
     let mut out = String::new();
     for spec in specs {
-        let svg_path = l.dir.join(&study.folder).join(format!("{}.svg", spec.stem));
+        let svg_path = l
+            .dir()
+            .join(&study.folder)
+            .join(format!("{}.svg", spec.stem));
         if !svg_path.is_file() {
             continue;
         }

@@ -1,8 +1,8 @@
 //! The "Model and parameters" section: the resolved case (SI inside) shown in the units engineers
 //! read, so the table is the case that actually ran, whatever the case file said.
 
-use super::Loaded;
 use super::html::{Cell, escape, table};
+use super::record::Loaded;
 use drillstring::config::{BitRockSettings, Case, ProcessSettings};
 use std::fmt::Write as _;
 
