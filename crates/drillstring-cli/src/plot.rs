@@ -612,12 +612,17 @@ fn padded_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// Explicit range in data units to plotting space, rejecting one that cannot be drawn.
+/// Explicit range in data units to plotting space, rejecting one that cannot be drawn. An
+/// empty range (a constant signal fitted exactly) is widened like [`padded_range`] widens a
+/// single value, so the constant draws as a line in the middle.
 fn explicit_range(range: (f64, f64), log: bool, what: &str) -> Result<(f64, f64)> {
     let (a, b) = range;
     let (ta, tb) = if log { (a.log10(), b.log10()) } else { (a, b) };
-    if !(ta.is_finite() && tb.is_finite() && ta < tb) {
+    if !(ta.is_finite() && tb.is_finite() && ta <= tb) {
         bail!("{what} range ({a}, {b}) must be increasing and finite (and positive on a log axis)");
+    }
+    if ta == tb {
+        return Ok(padded_range(std::iter::once(ta)));
     }
     Ok((ta, tb))
 }
@@ -1912,6 +1917,33 @@ mod tests {
             ..Heatmap::default()
         };
         assert!(render_heatmap(&ragged, &std::env::temp_dir(), "never").is_err());
+    }
+
+    #[test]
+    fn a_constant_series_still_draws() {
+        let t: Vec<f64> = (0..100).map(f64::from).collect();
+        for (value, range) in [
+            (0.0, Some((0.0, 0.0))),
+            (3.5, Some((3.5, 3.5))),
+            (0.0, None),
+        ] {
+            let fig = Figure {
+                panels: vec![Panel {
+                    x_label: "Time (s)".into(),
+                    y_label: "Depth of cut (mm/rev)".into(),
+                    series: vec![Series {
+                        x: t.clone(),
+                        y: vec![value; t.len()],
+                        ..Series::default()
+                    }],
+                    y_range: range,
+                    ..Panel::default()
+                }],
+                ..Figure::default()
+            };
+            let svg = render_svg_string(&fig).expect("a constant draws");
+            assert!(svg.contains("<polyline"), "no line for {value}");
+        }
     }
 
     #[test]

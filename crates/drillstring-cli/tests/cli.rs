@@ -301,3 +301,21 @@ fn help_is_one_line_per_example_and_says_what_drillstring_does() {
         }
     }
 }
+
+#[test]
+fn model_2_writes_a_complete_run_with_its_constant_signals() {
+    // Model 2 locks the bit axially: depth of cut and axial speed are 0 throughout.
+    let dir = scratch("model-2");
+    let (code, _, err) = drillstring(&[
+        "simulate",
+        "--law",
+        "model-2",
+        "--duration",
+        "30",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(summary(&dir)["status"], "complete");
+    assert!(dir.join("bit_panel.svg").is_file() && dir.join("timeseries.parquet").is_file());
+}

@@ -106,7 +106,8 @@ const MARGIN: f64 = 1.05;
 const MIN_RELATIVE_HALF_RANGE: f64 = 0.02;
 
 /// The data range with 5 % padding, widened to ±[`MIN_RELATIVE_HALF_RANGE`] of the mean when
-/// narrower.
+/// narrower; `None` (fit by the plot) for a signal that is 0 throughout, such as the depth of
+/// cut of model 2, whose bit is axially locked.
 fn at_least_relative(values: &[f64]) -> Option<(f64, f64)> {
     let finite = || values.iter().copied().filter(|v| v.is_finite());
     let count = finite().count();
@@ -119,7 +120,7 @@ fn at_least_relative(values: &[f64]) -> Option<(f64, f64)> {
     let mean = finite().sum::<f64>() / count as f64;
     let pad = 0.05 * (hi - lo);
     let floor = MIN_RELATIVE_HALF_RANGE * mean.abs();
-    if hi - lo + 2.0 * pad >= 2.0 * floor {
+    if hi > lo && hi - lo + 2.0 * pad >= 2.0 * floor {
         Some((lo - pad, hi + pad))
     } else if floor > 0.0 {
         Some((mean - floor, mean + floor))
