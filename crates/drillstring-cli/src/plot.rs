@@ -7,6 +7,13 @@
 //! by [`PNG_SCALE`] for crisp bitmaps. Data are clipped to the axes here (plotters would pin
 //! out-of-range points to the border) and NaN breaks a line. Files are written atomically
 //! through [`crate::table`]'s helpers.
+//!
+//! What is drawn is decimated to the output's pixels: of the points of a line (or band edge)
+//! that fall in one pixel column only the first, the lowest, the highest and the last are kept
+//! (min–max per column with its ends, M4), then points within half a pixel of the line through
+//! their neighbours are dropped (Ramer–Douglas–Peucker), so a 12 501-point history draws the
+//! same pixels from at most four points per column. In SVG a dashed line is one element with a dash pattern and a heatmap's
+//! cells are one embedded image, where plotters would write one element per dash and per cell.
 
 use std::collections::HashMap;
 use std::fs::File;
@@ -230,15 +237,23 @@ impl Drawing<'_> {
         Ok(size)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, scale: f64) -> Result<()> {
+    /// Draws at `scale` device pixels per nominal pixel; `vector` for SVG. Returns the images
+    /// that replace the SVG's placeholder rectangles, in order (see [`finish_svg`]).
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        scale: f64,
+        vector: bool,
+    ) -> Result<Vec<String>> {
         register_fonts()?;
         root.fill(&WHITE).map_err(drawing_error)?;
-        let px = Px(scale);
-        match self {
-            Drawing::Figure(f) => draw_figure(root, f, px),
+        let px = Px(scale, vector);
+        let images = match self {
+            Drawing::Figure(f) => draw_figure(root, f, px).map(|()| Vec::new()),
             Drawing::Heatmap(h) => draw_heatmap(root, h, px),
         }?;
-        root.present().map_err(drawing_error)
+        root.present().map_err(drawing_error)?;
+        Ok(images)
     }
 }
 
@@ -252,7 +267,7 @@ fn write_both(drawing: &Drawing<'_>, dir: &Path, stem: &str) -> Result<Vec<PathB
     let mut large = vec![255u8; sw as usize * sh as usize * 3];
     {
         let root = BitMapBackend::with_buffer(&mut large, (sw, sh)).into_drawing_area();
-        drawing.draw(&root, PNG_SCALE * f64::from(SUPERSAMPLE))?;
+        drawing.draw(&root, PNG_SCALE * f64::from(SUPERSAMPLE), false)?;
     }
     let rgb = downsample(&large, sw as usize, SUPERSAMPLE as usize);
     let png_path = dir.join(format!("{stem}.png"));
@@ -290,11 +305,51 @@ fn downsample(rgb: &[u8], width: usize, factor: usize) -> Vec<u8> {
 fn svg_string(drawing: &Drawing<'_>) -> Result<String> {
     let size = drawing.nominal_size()?;
     let mut svg = String::new();
-    {
+    let images = {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        drawing.draw(&root, 1.0)?;
+        drawing.draw(&root, 1.0, true)?
+    };
+    finish_svg(&svg, &images)
+}
+
+/// Opacity that marks, in plotters' SVG, a polyline to be dashed (plotters cannot say
+/// `stroke-dasharray`; its dashed path is one element per dash).
+const DASHED_MARK: f64 = 0.995;
+/// Opacity that marks, in plotters' SVG, the rectangle an image replaces.
+const IMAGE_MARK: f64 = 0.996;
+/// The dash pattern of dashed series, in nominal px: dash, gap.
+const DASH: (f64, f64) = (7.0, 4.5);
+/// Opacity that marks, in plotters' SVG, a reference line to be dashed.
+const REFERENCE_DASHED_MARK: f64 = 0.994;
+/// The dash pattern of reference lines, in nominal px: dash, gap.
+const REFERENCE_DASH: (f64, f64) = (6.0, 4.0);
+
+/// Turns the marked elements of plotters' SVG into what they stand for: dashed polylines get
+/// their dash pattern, and the marked rectangles are replaced, in order, by `images`.
+fn finish_svg(svg: &str, images: &[String]) -> Result<String> {
+    let dashes = |(dash, gap): (f64, f64)| format!("stroke-dasharray=\"{dash} {gap}\"");
+    let mut out = svg
+        .replace(&format!("opacity=\"{DASHED_MARK}\""), &dashes(DASH))
+        .replace(
+            &format!("opacity=\"{REFERENCE_DASHED_MARK}\""),
+            &dashes(REFERENCE_DASH),
+        );
+    let mark = format!("opacity=\"{IMAGE_MARK}\"");
+    for image in images {
+        let at = out
+            .find(&mark)
+            .ok_or_else(|| anyhow!("an SVG image has no placeholder"))?;
+        let start = out[..at]
+            .rfind("<rect")
+            .ok_or_else(|| anyhow!("an SVG image placeholder is not a rectangle"))?;
+        let end = at
+            + out[at..]
+                .find("/>")
+                .ok_or_else(|| anyhow!("an SVG image placeholder is not closed"))?
+            + 2;
+        out.replace_range(start..end, image);
     }
-    Ok(svg)
+    Ok(out)
 }
 
 fn encode_png(file: &mut File, rgb: &[u8], width: u32, height: u32) -> Result<()> {
@@ -332,9 +387,10 @@ fn drawing_error(e: impl std::fmt::Display) -> anyhow::Error {
     anyhow!("drawing failed: {e}")
 }
 
-/// Converts nominal sizes to device pixels for one output.
+/// Converts nominal sizes to device pixels for one output, and says whether the output is
+/// SVG (vector) or a bitmap.
 #[derive(Clone, Copy)]
-struct Px(f64);
+struct Px(f64, bool);
 
 impl Px {
     fn i(self, nominal: f64) -> i32 {
@@ -1006,6 +1062,7 @@ fn draw_panel<DB: DrawingBackend>(
             }
             let pixels: Vec<(i32, i32)> = clipped.into_iter().map(to_px).collect();
             occupied.extend(sample_path(&pixels, px.i(6.0)));
+            let pixels = drawn(&pixels);
             root.draw(&Polygon::new(pixels, c.mix(BAND_OPACITY).filled()))
                 .map_err(drawing_error)?;
         }
@@ -1092,10 +1149,21 @@ fn draw_path<DB: DrawingBackend>(
     whole_series: bool,
 ) -> Result<()> {
     let shape = c.stroke_width(stroke);
-    let pixels = thin_path(pixels, f64::from(stroke) / 2.0);
+    let pixels = thin_path(drawn(&pixels), f64::from(stroke) / 2.0);
     if style == Style::Dashed {
+        if px.1 {
+            let marked = c.mix(DASHED_MARK).stroke_width(stroke);
+            return root
+                .draw(&PathElement::new(pixels, marked))
+                .map_err(drawing_error);
+        }
         return root
-            .draw(&DashedPathElement::new(pixels, px.u(7.0), px.u(4.5), shape))
+            .draw(&DashedPathElement::new(
+                pixels,
+                px.u(DASH.0),
+                px.u(DASH.1),
+                shape,
+            ))
             .map_err(drawing_error);
     }
     // A line that stays within one stroke width (a steady state in a phase portrait) would
@@ -1110,6 +1178,12 @@ fn draw_path<DB: DrawingBackend>(
                 .draw(&Circle::new(*last, px.u(3.5), c.filled()))
                 .map_err(drawing_error);
         }
+    }
+    // An SVG polyline is stroked by the viewer, which has none of the bitmap's troubles.
+    if px.1 {
+        return root
+            .draw(&PathElement::new(pixels, shape))
+            .map_err(drawing_error);
     }
     let (pieces, joints) = stroke_pieces(&pixels);
     for piece in pieces {
@@ -1162,6 +1236,89 @@ fn stroke_pieces(pixels: &[PixelPoint]) -> (Vec<Vec<PixelPoint>>, Vec<PixelPoint
         pieces.push(current);
     }
     (pieces, joints)
+}
+
+/// Of each run of consecutive points in one pixel column, keeps the first, the lowest, the
+/// highest and the last, in their order (M4: Jugel et al., "M4: a visualization-oriented time
+/// series data aggregation", VLDB 2014): every segment within the column lies between the
+/// lowest and the highest, and the first and last join the neighbouring columns as before, so
+/// the line sets the same pixels with at most four points per column. Works for any path, not
+/// only one whose x grows.
+fn decimate_columns(pixels: &[(i32, i32)]) -> Vec<(i32, i32)> {
+    let mut out = Vec::with_capacity(pixels.len().min(4096));
+    let mut start = 0;
+    while start < pixels.len() {
+        let x = pixels[start].0;
+        let end = pixels[start..]
+            .iter()
+            .position(|p| p.0 != x)
+            .map_or(pixels.len(), |n| start + n);
+        let run = &pixels[start..end];
+        let (mut low, mut high) = (0, 0);
+        for (k, p) in run.iter().enumerate() {
+            if p.1 < run[low].1 {
+                low = k;
+            }
+            if p.1 > run[high].1 {
+                high = k;
+            }
+        }
+        let mut keep = [0, low, high, run.len() - 1];
+        keep.sort_unstable();
+        for k in keep {
+            if out.last() != Some(&run[k]) {
+                out.push(run[k]);
+            }
+        }
+        start = end;
+    }
+    out
+}
+
+/// Ramer–Douglas–Peucker simplification: drops the points of a pixel path that lie within
+/// `tolerance` px of the straight line between the points kept around them, so a smooth curve
+/// keeps only its bends. With half a pixel, no drawn pixel moves.
+fn simplify(pixels: &[(i32, i32)], tolerance: f64) -> Vec<(i32, i32)> {
+    if pixels.len() < 3 {
+        return pixels.to_vec();
+    }
+    let mut keep = vec![false; pixels.len()];
+    keep[0] = true;
+    keep[pixels.len() - 1] = true;
+    let mut stack = vec![(0, pixels.len() - 1)];
+    while let Some((a, b)) = stack.pop() {
+        let (p, q) = (pixels[a], pixels[b]);
+        let (dx, dy) = (f64::from(q.0 - p.0), f64::from(q.1 - p.1));
+        let length = dx.hypot(dy);
+        let distance = |r: (i32, i32)| {
+            let (rx, ry) = (f64::from(r.0 - p.0), f64::from(r.1 - p.1));
+            if length == 0.0 {
+                rx.hypot(ry)
+            } else {
+                (rx * dy - ry * dx).abs() / length
+            }
+        };
+        let farthest = (a + 1..b)
+            .map(|k| (k, distance(pixels[k])))
+            .max_by(|u, v| u.1.total_cmp(&v.1));
+        if let Some((k, d)) = farthest
+            && d > tolerance
+        {
+            keep[k] = true;
+            stack.push((a, k));
+            stack.push((k, b));
+        }
+    }
+    pixels
+        .iter()
+        .zip(keep)
+        .filter_map(|(p, k)| k.then_some(*p))
+        .collect()
+}
+
+/// What is drawn of a pixel path: [`decimate_columns`], then [`simplify`] within half a pixel.
+fn drawn(pixels: &[(i32, i32)]) -> Vec<(i32, i32)> {
+    simplify(&decimate_columns(pixels), 0.5)
 }
 
 /// Drops the points of a pixel path closer than `min_step` px to the last point kept (the ends
@@ -1260,6 +1417,30 @@ fn arrowhead(tip: (f64, f64), dir: (f64, f64), c: RGBColor, px: Px) -> Polygon<(
     )
 }
 
+/// A dashed grey reference line from `a` to `b`.
+fn reference_line<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    [a, b]: [(i32, i32); 2],
+    px: Px,
+) -> Result<()> {
+    let width = px.u(1.5);
+    if px.1 {
+        let marked = REFERENCE.mix(REFERENCE_DASHED_MARK).stroke_width(width);
+        return root
+            .draw(&PathElement::new([a, b], marked))
+            .map_err(drawing_error);
+    }
+    let (dash, gap) = REFERENCE_DASH;
+    let style = REFERENCE.stroke_width(width);
+    root.draw(&DashedPathElement::new(
+        [a, b],
+        px.u(dash),
+        px.u(gap),
+        style,
+    ))
+    .map_err(drawing_error)
+}
+
 /// A reference line's label and the places it may go, in order of preference.
 struct ReferenceLabel {
     text: String,
@@ -1277,7 +1458,6 @@ fn draw_reference_lines<DB: DrawingBackend>(
     to_px: &dyn Fn((f64, f64)) -> (i32, i32),
     px: Px,
 ) -> Result<Vec<ReferenceLabel>> {
-    let style = REFERENCE.stroke_width(px.u(1.5));
     let pad = px.i(5.0);
     let along = |a: i32, b: i32, f: f64| a + (f * f64::from(b - a)).round() as i32;
     let mut labels = Vec::new();
@@ -1289,8 +1469,7 @@ fn draw_reference_lines<DB: DrawingBackend>(
             continue;
         };
         let (a, b) = (to_px((rect.x0, y)), to_px((rect.x1, y)));
-        root.draw(&DashedPathElement::new([a, b], px.u(6.0), px.u(4.0), style))
-            .map_err(drawing_error)?;
+        reference_line(root, [a, b], px)?;
         if label.is_empty() {
             continue;
         }
@@ -1316,8 +1495,7 @@ fn draw_reference_lines<DB: DrawingBackend>(
             continue;
         };
         let (a, b) = (to_px((x, rect.y1)), to_px((x, rect.y0)));
-        root.draw(&DashedPathElement::new([a, b], px.u(6.0), px.u(4.0), style))
-            .map_err(drawing_error)?;
+        reference_line(root, [a, b], px)?;
         if label.is_empty() {
             continue;
         }
@@ -1605,7 +1783,7 @@ fn draw_heatmap<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     h: &Heatmap,
     px: Px,
-) -> Result<()> {
+) -> Result<Vec<String>> {
     if h.z.len() != h.y.len() || h.z.iter().any(|row| row.len() != h.x.len()) {
         bail!(
             "heatmap z must be {} rows of {} values (z[iy][ix])",
@@ -1690,20 +1868,63 @@ fn draw_heatmap<DB: DrawingBackend>(
         .draw()
         .map_err(drawing_error)?;
     let to_px = |(x, y): (f64, f64)| chart.backend_coord(&(x, y));
-    for (j, row) in h.z.iter().enumerate() {
-        for (i, &v) in row.iter().enumerate() {
-            if !v.is_finite() {
-                continue;
+    let colour = |v: f64| viridis((v - z_lo) / (z_hi - z_lo));
+    let mut images = Vec::new();
+    if px.1 {
+        // One image of the cells: no seams between cells in a browser, and one element where
+        // a spectrogram has thousands of cells.
+        let (a, b) = (
+            to_px((x_edges[0], y_edges[y_edges.len() - 1])),
+            to_px((x_edges[x_edges.len() - 1], y_edges[0])),
+        );
+        let (w, hh) = ((b.0 - a.0).max(1) as usize, (b.1 - a.1).max(1) as usize);
+        let uniform = |edges: &[f64]| {
+            let step = (edges[edges.len() - 1] - edges[0]) / (edges.len() - 1) as f64;
+            edges
+                .windows(2)
+                .all(|e| ((e[1] - e[0]) - step).abs() <= 1e-9 * step.abs())
+        };
+        // A uniform grid is drawn one image pixel per cell (the viewer scales it without
+        // smoothing); another is rasterized at the output's pixels.
+        let (iw, ih) = if uniform(&x_edges) && uniform(&y_edges) {
+            (h.x.len(), h.y.len())
+        } else {
+            (w * SVG_IMAGE_SCALE, hh * SVG_IMAGE_SCALE)
+        };
+        let cell = |edges: &[f64], v: f64| {
+            edges.partition_point(|&e| e <= v).clamp(1, edges.len() - 1) - 1
+        };
+        let (x0, x1) = (x_edges[0], x_edges[x_edges.len() - 1]);
+        let (y0, y1) = (y_edges[0], y_edges[y_edges.len() - 1]);
+        let mut rgb = vec![255u8; iw * ih * 3];
+        for v in 0..ih {
+            let j = cell(&y_edges, y1 - (v as f64 + 0.5) / ih as f64 * (y1 - y0));
+            for u in 0..iw {
+                let z = h.z[j][cell(&x_edges, x0 + (u as f64 + 0.5) / iw as f64 * (x1 - x0))];
+                if z.is_finite() {
+                    let c = colour(z);
+                    rgb[(v * iw + u) * 3..][..3].copy_from_slice(&[c.0, c.1, c.2]);
+                }
             }
-            let c = viridis((v - z_lo) / (z_hi - z_lo));
-            root.draw(&Rectangle::new(
-                [
-                    to_px((x_edges[i], y_edges[j + 1])),
-                    to_px((x_edges[i + 1], y_edges[j])),
-                ],
-                c.filled(),
-            ))
+        }
+        images.push(svg_image(a, (w, hh), &rgb, (iw, ih))?);
+        root.draw(&Rectangle::new([a, b], WHITE.mix(IMAGE_MARK).filled()))
             .map_err(drawing_error)?;
+    } else {
+        for (j, row) in h.z.iter().enumerate() {
+            for (i, &v) in row.iter().enumerate() {
+                if !v.is_finite() {
+                    continue;
+                }
+                root.draw(&Rectangle::new(
+                    [
+                        to_px((x_edges[i], y_edges[j + 1])),
+                        to_px((x_edges[i + 1], y_edges[j])),
+                    ],
+                    colour(v).filled(),
+                ))
+                .map_err(drawing_error)?;
+            }
         }
     }
     if let Some(level) = h.contour_level {
@@ -1719,7 +1940,63 @@ fn draw_heatmap<DB: DrawingBackend>(
     ))
     .map_err(drawing_error)?;
 
-    draw_colorbar(root, h, &bar, (map_w, ys), px)
+    images.extend(draw_colorbar(root, h, &bar, (map_w, ys), px)?);
+    Ok(images)
+}
+
+/// Image pixels per nominal pixel of a heatmap's embedded image on a non-uniform grid: sharp
+/// cell edges when the page is zoomed in.
+const SVG_IMAGE_SCALE: usize = 2;
+
+/// An SVG `<image>` at `at` of nominal size `size` showing the RGB pixels `rgb` (`dims` wide
+/// and high), as an embedded PNG.
+fn svg_image(
+    at: (i32, i32),
+    size: (usize, usize),
+    rgb: &[u8],
+    dims: (usize, usize),
+) -> Result<String> {
+    let mut png_bytes = Vec::new();
+    {
+        let mut encoder = png::Encoder::new(&mut png_bytes, dims.0 as u32, dims.1 as u32);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        encoder.set_compression(png::Compression::Best);
+        let mut writer = encoder.write_header()?;
+        writer.write_image_data(rgb)?;
+        writer.finish()?;
+    }
+    Ok(format!(
+        "<image x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" preserveAspectRatio=\"none\" \
+         style=\"image-rendering:pixelated\" href=\"data:image/png;base64,{}\"/>",
+        at.0,
+        at.1,
+        size.0,
+        size.1,
+        base64(&png_bytes)
+    ))
+}
+
+/// Standard base64 (RFC 4648) with padding.
+fn base64(bytes: &[u8]) -> String {
+    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for chunk in bytes.chunks(3) {
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
+        let n = u32::from(b[0]) << 16 | u32::from(b[1]) << 8 | u32::from(b[2]);
+        for k in 0..4 {
+            if k <= chunk.len() {
+                out.push(char::from(ALPHABET[(n >> (18 - 6 * k) & 63) as usize]));
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
 }
 
 /// A white line edged in black, visible on both the dark and the bright end of viridis.
@@ -1743,7 +2020,7 @@ fn draw_colorbar<DB: DrawingBackend>(
     bar: &Axis,
     (x_start, ys): (i32, std::ops::Range<i32>),
     px: Px,
-) -> Result<()> {
+) -> Result<Vec<String>> {
     let width = root.dim_in_pixel().0 as i32;
     let area = root
         .clone()
@@ -1775,13 +2052,33 @@ fn draw_colorbar<DB: DrawingBackend>(
         .map_err(drawing_error)?;
     let (bx, by) = chart.plotting_area().get_pixel_range();
     let strips = (by.end - by.start).max(1);
-    for k in 0..strips {
-        let t = 1.0 - f64::from(k) / f64::from(strips);
-        root.draw(&Rectangle::new(
-            [(bx.start, by.start + k), (bx.end - 1, by.start + k + 1)],
-            viridis(t).filled(),
-        ))
-        .map_err(drawing_error)?;
+    let mut images = Vec::new();
+    if px.1 {
+        let rows = strips as usize * SVG_IMAGE_SCALE;
+        let rgb: Vec<u8> = (0..rows)
+            .flat_map(|k| {
+                let c = viridis(1.0 - (k as f64 + 0.5) / rows as f64);
+                [c.0, c.1, c.2]
+            })
+            .collect();
+        let (a, b) = ((bx.start, by.start), (bx.end - 1, by.end));
+        images.push(svg_image(
+            a,
+            ((b.0 - a.0) as usize, strips as usize),
+            &rgb,
+            (1, rows),
+        )?);
+        root.draw(&Rectangle::new([a, b], WHITE.mix(IMAGE_MARK).filled()))
+            .map_err(drawing_error)?;
+    } else {
+        for k in 0..strips {
+            let t = 1.0 - f64::from(k) / f64::from(strips);
+            root.draw(&Rectangle::new(
+                [(bx.start, by.start + k), (bx.end - 1, by.start + k + 1)],
+                viridis(t).filled(),
+            ))
+            .map_err(drawing_error)?;
+        }
     }
     if let Some(level) = h.contour_level.filter(|l| (bar.lo..=bar.hi).contains(l)) {
         let y = chart.backend_coord(&(0.0, level)).1;
@@ -1791,7 +2088,8 @@ fn draw_colorbar<DB: DrawingBackend>(
         [(bx.start, by.start), (bx.end - 1, by.end - 1)],
         BLACK.stroke_width(px.u(1.0)),
     ))
-    .map_err(drawing_error)
+    .map_err(drawing_error)?;
+    Ok(images)
 }
 
 #[cfg(test)]
@@ -1917,6 +2215,141 @@ mod tests {
             ..Heatmap::default()
         };
         assert!(render_heatmap(&ragged, &std::env::temp_dir(), "never").is_err());
+    }
+
+    /// A stick-slip-like history with noise: 12 501 points, as many as an ensemble trace.
+    fn dense_noisy_series() -> (Vec<f64>, Vec<f64>) {
+        let t: Vec<f64> = (0..12_501).map(|i| 250.0 + i as f64 * 0.02).collect();
+        let y = t
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let noise = ((i as f64 * 12.9898).sin() * 43_758.545).fract();
+                12.0 + 10.0 * (1.1 * t).sin().max(-0.9) + 1.5 * noise
+            })
+            .collect();
+        (t, y)
+    }
+
+    /// The pixels a 1 px line through `points` sets in a 600 × 300 bitmap.
+    fn rasterized(points: &[(i32, i32)]) -> Vec<bool> {
+        let (w, h) = (600u32, 300u32);
+        let mut rgb = vec![255u8; (w * h * 3) as usize];
+        {
+            let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+            root.draw(&PathElement::new(points.to_vec(), BLACK.stroke_width(1)))
+                .expect("draw");
+            root.present().expect("present");
+        }
+        rgb.chunks(3).map(|p| p[0] < 128).collect()
+    }
+
+    #[test]
+    fn decimation_draws_the_same_pixels() {
+        let (t, y) = dense_noisy_series();
+        let pixels: Vec<(i32, i32)> = t
+            .iter()
+            .zip(&y)
+            .map(|(t, y)| {
+                (
+                    ((t - 250.0) / 250.0 * 599.0) as i32,
+                    (290.0 - 12.0 * y) as i32,
+                )
+            })
+            .collect();
+        let kept = drawn(&pixels);
+        let columns = 600;
+        assert!(
+            kept.len() <= 4 * columns,
+            "{} points for {columns} columns",
+            kept.len()
+        );
+        let (full, thin) = (rasterized(&pixels), rasterized(&kept));
+        let set = full.iter().filter(|&&p| p).count();
+        let differ = full.iter().zip(&thin).filter(|(a, b)| a != b).count();
+        assert!(
+            differ * 100 <= set,
+            "{differ} of {set} pixels differ after decimation"
+        );
+    }
+    #[test]
+    fn an_ensemble_figure_in_svg_is_small_whatever_its_length() {
+        let (t, y) = dense_noisy_series();
+        let fig = Figure {
+            panels: vec![Panel {
+                x_label: "Time (s)".into(),
+                y_label: "Bit speed (rad/s)".into(),
+                bands: vec![Band {
+                    name: "95 % envelope".into(),
+                    x: t.clone(),
+                    lower: y.iter().map(|v| v - 3.0).collect(),
+                    upper: y.iter().map(|v| v + 3.0).collect(),
+                    color: Some(0),
+                }],
+                series: vec![
+                    Series {
+                        name: "deterministic".into(),
+                        x: t.clone(),
+                        y: y.iter().map(|v| v + 1.0).collect(),
+                        style: Style::Dashed,
+                        color: Some(6),
+                    },
+                    Series {
+                        name: "mean".into(),
+                        x: t.clone(),
+                        y: y.clone(),
+                        ..Series::default()
+                    },
+                ],
+                hlines: vec![(10.0, "Ω".into())],
+                ..Panel::default()
+            }],
+            ..Figure::default()
+        };
+        let svg = render_svg_string(&fig).expect("svg");
+        // Four curves (two band edges, two lines) of at most four points per column of a
+        // ~800 px plot, ~8 bytes a point, where the full data would be 400 kB.
+        assert!(svg.len() < 120_000, "{} bytes", svg.len());
+        let dashed = svg.matches("stroke-dasharray").count();
+        assert_eq!(
+            dashed, 3,
+            "the dashed series, its legend sample and the Ω line"
+        );
+        assert!(!svg.contains(&format!("opacity=\"{DASHED_MARK}\"")));
+    }
+
+    #[test]
+    fn heatmaps_in_svg_are_images_without_seams() {
+        let x: Vec<f64> = (0..231).map(|i| 260.0 + f64::from(i)).collect();
+        let y: Vec<f64> = (1..41).map(|j| 0.05 * f64::from(j)).collect();
+        let z = y
+            .iter()
+            .map(|f| x.iter().map(|t| (t * f).sin()).collect())
+            .collect();
+        let map = Heatmap {
+            x_label: "Time (s)".into(),
+            y_label: "Frequency (Hz)".into(),
+            colorbar_label: "PSD".into(),
+            x,
+            y,
+            z,
+            ..Heatmap::default()
+        };
+        let svg = svg_string(&Drawing::Heatmap(&map)).expect("svg");
+        assert_eq!(
+            svg.matches("<image").count(),
+            2,
+            "the cells and the colour bar"
+        );
+        assert!(
+            svg.matches("<rect").count() < 10,
+            "cells drawn as rectangles"
+        );
+        assert!(svg.len() < 60_000, "{} bytes", svg.len());
+        assert!(!svg.contains(&format!("opacity=\"{IMAGE_MARK}\"")));
+        assert_eq!(base64(b"Man"), "TWFu");
+        assert_eq!(base64(b"Ma"), "TWE=");
+        assert_eq!(base64(b"M"), "TQ==");
     }
 
     #[test]
