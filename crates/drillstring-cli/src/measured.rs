@@ -20,8 +20,17 @@ pub fn read(path: &Path, data: &DataSettings) -> Result<RigSignals> {
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
-    let columns: Vec<(String, Vec<f64>)> = match ext.as_deref() {
-        Some("mat") => mat_columns(&bytes).map_err(|e| BadInput(format!("{shown}: {e}")))?,
+    let columns: Vec<(String, Signal)> = match ext.as_deref() {
+        Some("mat") => {
+            if let Some(cut) = mat_truncation(&bytes) {
+                return Err(BadInput(format!(
+                    "{shown}: the file is truncated ({} bytes): {cut}; copy it again",
+                    bytes.len()
+                ))
+                .into());
+            }
+            mat_columns(&bytes).map_err(|e| BadInput(format!("{shown}: {e}")))?
+        }
         Some("csv") => csv_columns(&bytes).map_err(|e| BadInput(format!("{shown}: {e}")))?,
         _ => {
             return Err(BadInput(format!(
@@ -35,7 +44,7 @@ pub fn read(path: &Path, data: &DataSettings) -> Result<RigSignals> {
             .names
             .iter()
             .find_map(|n| columns.iter().find(|(c, _)| c == n));
-        let Some((name, values)) = found else {
+        let Some((name, signal_values)) = found else {
             let present: Vec<&str> = columns.iter().map(|(c, _)| c.as_str()).collect();
             return Err(BadInput(format!(
                 "{shown}: no variable or column for {signal} (looked for {}; the file has {})",
@@ -44,6 +53,9 @@ pub fn read(path: &Path, data: &DataSettings) -> Result<RigSignals> {
             ))
             .into());
         };
+        let values = signal_values
+            .as_ref()
+            .map_err(|e| BadInput(format!("{shown}: {signal} (`{name}`): {e}")))?;
         if let Some(i) = values.iter().position(|v| !v.is_finite()) {
             return Err(BadInput(format!(
                 "{shown}: {signal} (`{name}`) has a non-finite value ({}) at sample {i}",
@@ -88,6 +100,10 @@ pub fn read(path: &Path, data: &DataSettings) -> Result<RigSignals> {
     Ok(signals)
 }
 
+/// A variable or column: its numbers, or why it cannot be a signal (reported only if a mapping
+/// names it).
+type Signal = Result<Vec<f64>, String>;
+
 fn quoted(names: &[String]) -> String {
     names
         .iter()
@@ -97,15 +113,16 @@ fn quoted(names: &[String]) -> String {
 }
 
 /// Every real numeric vector of a `.mat` file as f64, by variable name.
-fn mat_columns(bytes: &[u8]) -> Result<Vec<(String, Vec<f64>)>, String> {
+fn mat_columns(bytes: &[u8]) -> Result<Vec<(String, Signal)>, String> {
     let file =
         MatFile::parse(bytes).map_err(|e| format!("not a readable MATLAB v5 .mat file ({e})"))?;
     let mut out = Vec::new();
     for array in file.arrays() {
         let size = array.size();
         if size.iter().filter(|&&d| d > 1).count() > 1 {
-            // A matrix cannot be a signal; it is only reported if a mapping names it.
-            out.push((array.name().to_string(), Vec::new()));
+            let shape: Vec<String> = size.iter().map(usize::to_string).collect();
+            let matrix = format!("is a {} matrix, not a vector", shape.join(" × "));
+            out.push((array.name().to_string(), Err(matrix)));
             continue;
         }
         let values: Vec<f64> = match array.data() {
@@ -120,47 +137,102 @@ fn mat_columns(bytes: &[u8]) -> Result<Vec<(String, Vec<f64>)>, String> {
             NumericData::Int64 { real, .. } => real.iter().map(|&v| v as f64).collect(),
             NumericData::UInt64 { real, .. } => real.iter().map(|&v| v as f64).collect(),
         };
-        out.push((array.name().to_string(), values));
+        out.push((array.name().to_string(), Ok(values)));
     }
     Ok(out)
 }
 
-/// The columns of a CSV file with one header line, comma-separated numbers below it.
-fn csv_columns(bytes: &[u8]) -> Result<Vec<(String, Vec<f64>)>, String> {
-    let text = std::str::from_utf8(bytes).map_err(|e| format!("not UTF-8 text ({e})"))?;
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    let (_, header) = lines.next().ok_or("the file is empty")?;
-    let mut columns: Vec<(String, Vec<f64>)> = header
-        .split(',')
-        .map(|h| (h.trim().trim_matches('"').to_string(), Vec::new()))
+/// The columns of a CSV file with one header line (RFC 4180: fields may be quoted, a quoted
+/// field may hold commas; spaces around fields are ignored).
+fn csv_columns(bytes: &[u8]) -> Result<Vec<(String, Signal)>, String> {
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .flexible(true)
+        .from_reader(bytes);
+    let header = reader
+        .headers()
+        .map_err(|e| format!("the header line cannot be read ({e})"))?
+        .clone();
+    if header.is_empty() {
+        return Err("the file is empty".into());
+    }
+    let mut columns: Vec<(String, Signal)> = header
+        .iter()
+        .map(|h| (h.to_string(), Ok(Vec::new())))
         .collect();
-    for (i, line) in lines {
-        let mut fields = line.split(',');
-        for (name, values) in &mut columns {
-            let field = fields
-                .next()
-                .map(str::trim)
-                .ok_or_else(|| format!("line {}: no value in column `{name}`", i + 1))?;
-            let v: f64 = field.parse().map_err(|_| {
-                format!(
-                    "line {}: `{field}` in column `{name}` is not a number",
-                    i + 1
-                )
-            })?;
-            values.push(v);
+    for record in reader.records() {
+        let record = record.map_err(|e| format!("not a readable CSV file ({e})"))?;
+        let line = record.position().map_or(0, csv::Position::line);
+        if record.iter().all(str::is_empty) {
+            continue;
         }
-        if fields.next().is_some() {
+        if record.len() > columns.len() {
             return Err(format!(
-                "line {}: more values than the {} header columns",
-                i + 1,
+                "line {line}: more values than the {} header columns",
                 columns.len()
             ));
         }
+        for (k, (name, column)) in columns.iter_mut().enumerate() {
+            let field = record
+                .get(k)
+                .ok_or_else(|| format!("line {line}: no value in column `{name}`"))?;
+            // A column of text is an error only if a signal is read from it.
+            if let Ok(values) = column {
+                match field.parse::<f64>() {
+                    Ok(v) => values.push(v),
+                    Err(_) => *column = Err(format!("line {line}: `{field}` is not a number")),
+                }
+            }
+        }
     }
     Ok(columns)
+}
+
+/// Where a MATLAB v5 file is cut short: walking its top-level data elements (each an 8-byte
+/// tag of type and size, then the data, uncompressed ones padded to 8 bytes), the first whose
+/// declared size runs past the end of the file. `None` for a complete file or one too short to
+/// have a header.
+fn mat_truncation(bytes: &[u8]) -> Option<String> {
+    const HEADER: usize = 128;
+    const COMPRESSED: u32 = 15;
+    let endian = bytes.get(126..128)?;
+    let word = |at: usize| -> Option<u32> {
+        let b: [u8; 4] = bytes.get(at..at + 4)?.try_into().ok()?;
+        Some(if endian == b"IM" {
+            u32::from_le_bytes(b)
+        } else {
+            u32::from_be_bytes(b)
+        })
+    };
+    let mut at = HEADER;
+    while at < bytes.len() {
+        let (Some(kind), Some(size)) = (word(at), word(at + 4)) else {
+            return Some(format!(
+                "the data element at byte {at} has an incomplete tag ({} of 8 bytes)",
+                bytes.len() - at
+            ));
+        };
+        // A small element keeps its size in the upper half of the first word, its data in
+        // the second.
+        let (kind, size, data) = if kind >> 16 != 0 {
+            (kind & 0xffff, 0, 0)
+        } else {
+            (kind, size as usize, 8)
+        };
+        let end = at + data + size;
+        if end > bytes.len() {
+            return Some(format!(
+                "the data element at byte {at} declares {size} bytes but only {} remain",
+                bytes.len() - at - data
+            ));
+        }
+        at = if kind == COMPRESSED || data == 0 {
+            end.max(at + 8)
+        } else {
+            end.div_ceil(8) * 8
+        };
+    }
+    None
 }
 
 #[cfg(test)]
@@ -256,5 +328,33 @@ mod tests {
         let p = write("x.mat", "not a mat file");
         let e = read(&p, &data).unwrap_err().to_string();
         assert!(e.contains("MATLAB"), "{e}");
+    }
+
+    #[test]
+    fn a_truncated_mat_file_is_said_to_be_truncated() {
+        let data = RigCase::default().data;
+        let whole = std::fs::read(run_175()).unwrap();
+        assert_eq!(mat_truncation(&whole), None);
+        for keep in [1_000_000, whole.len() - 1, 130] {
+            let p = write("cut.mat", "");
+            std::fs::write(&p, &whole[..keep]).unwrap();
+            let e = read(&p, &data).unwrap_err();
+            assert!(e.is::<BadInput>());
+            assert!(e.to_string().contains("truncated"), "{keep} bytes: {e}");
+        }
+    }
+
+    #[test]
+    fn quoted_csv_fields_are_read() {
+        let data = RigCase::default().data;
+        let p = write(
+            "quoted.csv",
+            "\"time_s\",\"bit_speed_rpm\",\"top_speed_rpm\",\"torque_on_bit_n_m\",\"weight_on_bit_n\",\"note, free text\"\n\
+             0,\"100\",100,1.5,20,\"start, steady\"\n\
+             0.001, 101 ,100,1.5,20,\"\"\n",
+        );
+        let s = read(&p, &data).expect("quoted fields");
+        assert_eq!(s.time, vec![0.0, 0.001]);
+        assert!((s.bit_speed[1] - 101.0 * std::f64::consts::PI / 30.0).abs() < 1e-12);
     }
 }
