@@ -63,6 +63,8 @@ const GRID: RGBColor = RGBColor(0xDD, 0xDD, 0xDD);
 const GRID_MINOR: RGBColor = RGBColor(0xF2, 0xF2, 0xF2);
 const REFERENCE: RGBColor = RGBColor(0x55, 0x55, 0x55);
 const BAND_OPACITY: f64 = 0.22;
+/// Space right of a panel's plot area, nominal px: room for a short reference-line label.
+const RIGHT_MARGIN: f64 = 28.0;
 /// Arrowheads per `LineWithArrows` series: enough to read the direction, few enough not to clutter.
 const ARROWS_PER_SERIES: f64 = 10.0;
 
@@ -998,7 +1000,7 @@ fn draw_panel<DB: DrawingBackend>(
 ) -> Result<()> {
     let mut chart = ChartBuilder::on(area)
         .margin_top(layout.top_margin)
-        .margin_right(px.i(28.0))
+        .margin_right(px.i(RIGHT_MARGIN))
         .margin_left(px.i(6.0))
         .x_label_area_size(layout.x_label_area)
         .y_label_area_size(layout.y_label_area)
@@ -1445,6 +1447,9 @@ fn reference_line<DB: DrawingBackend>(
 struct ReferenceLabel {
     text: String,
     candidates: Vec<((i32, i32), Pos)>,
+    /// Beside the right end of a horizontal line, outside the plot area, where a label short
+    /// enough to fit the margin ("Ω") covers no data.
+    beside: Option<(i32, i32)>,
 }
 
 /// Draws the dashed reference lines and returns their labels, which are placed once the data
@@ -1485,6 +1490,7 @@ fn draw_reference_lines<DB: DrawingBackend>(
         labels.push(ReferenceLabel {
             text: label.clone(),
             candidates,
+            beside: Some((b.0 + pad, b.1)),
         });
     }
     for (value, label) in &panel.vlines {
@@ -1511,6 +1517,7 @@ fn draw_reference_lines<DB: DrawingBackend>(
         labels.push(ReferenceLabel {
             text: label.clone(),
             candidates,
+            beside: None,
         });
     }
     Ok(labels)
@@ -1530,6 +1537,18 @@ fn draw_reference_labels<DB: DrawingBackend>(
     let margin = px.i(2.0);
     for label in labels {
         let (w, h) = text_size(root, &label.text, &font)?;
+        if let Some(at) = label
+            .beside
+            .filter(|at| at.0 + w <= xs.end + px.i(RIGHT_MARGIN))
+        {
+            root.draw(&Text::new(
+                label.text.clone(),
+                at,
+                font.pos(Pos::new(HPos::Left, VPos::Center)),
+            ))
+            .map_err(drawing_error)?;
+            continue;
+        }
         let boxed = |&((x, y), pos): &((i32, i32), Pos)| {
             let x0 = match pos.h_pos {
                 HPos::Left => x,
@@ -1709,7 +1728,7 @@ type EdgeId = (u8, usize, usize);
 ///
 /// Saddle cells are resolved by the mean of their four corners. Cells with a NaN corner are
 /// skipped, which ends the line there.
-fn contour_lines(x: &[f64], y: &[f64], z: &[Vec<f64>], level: f64) -> Vec<Vec<(f64, f64)>> {
+pub fn contour_lines(x: &[f64], y: &[f64], z: &[Vec<f64>], level: f64) -> Vec<Vec<(f64, f64)>> {
     let point = |(kind, i, j): EdgeId| -> (f64, f64) {
         let (i2, j2) = if kind == 0 { (i + 1, j) } else { (i, j + 1) };
         let (a, b) = (z[j][i], z[j2][i2]);

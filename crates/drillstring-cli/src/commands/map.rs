@@ -1,4 +1,4 @@
-//! `drillstring map`: stick-slip severity over a W̄ob × Ω grid — deterministic stability maps
+//! `drillstring map`: stick-slip severity over a WOB × Ω grid — deterministic stability maps
 //! (Figs 3.32/3.33) or, with `--samples`, an ensemble at every point (Fig 4.31).
 
 use crate::commands::grid_runner::{
@@ -65,7 +65,7 @@ struct Grid {
 }
 
 impl Grid {
-    /// (process, W̄ob, Ω) of every point in the study's row-major order.
+    /// (process, WOB, Ω) of every point in the study's row-major order.
     fn coordinates(&self) -> Vec<(&'static str, f64, f64)> {
         let mut out = Vec::new();
         for &p in &self.processes {
@@ -449,7 +449,7 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 
-    /// S_ss by (W̄ob kN, Ω RPM) of a coarse 250 s map.
+    /// S_ss by (WOB kN, Ω RPM) of a coarse 250 s map.
     fn coarse_map(tag: &str, case: Option<&str>) -> Vec<((f64, f64), f64)> {
         let dir = temp_dir(tag);
         std::fs::create_dir_all(&dir).expect("dir");
@@ -467,6 +467,38 @@ mod tests {
             .zip(&result.outcomes)
             .map(|(c, o)| ((c.1, c.2), o.scalar("stick_slip_severity_pct")))
             .collect()
+    }
+
+    #[test]
+    fn the_table_and_the_contour_place_severe_stick_slip_alike() {
+        let dir = temp_dir("map-contour");
+        let config = dir.join("short.toml");
+        std::fs::write(&config, "[simulation]\nduration = 100\nwindow = 50\n").expect("config");
+        let a = args(Some(config), "60,70,80,90", "80,120", &dir.join("map"));
+        let (grid, result, report) = execute_into(&a).expect("map");
+        // The map's z as its figure draws it: rows of Ω, columns of WOB.
+        let z: Vec<Vec<f64>> = (0..grid.rpm.len())
+            .map(|j| row(&grid, &result.outcomes, j))
+            .collect();
+        let contour =
+            crate::plot::contour_lines(&grid.wob_kn, &grid.rpm, &z, SEVERE_STICK_SLIP_PCT);
+        for (j, &rpm) in grid.rpm.iter().enumerate() {
+            let on_row = contour
+                .iter()
+                .flatten()
+                .filter(|p| p.1 == rpm)
+                .map(|p| p.0)
+                .fold(f64::INFINITY, f64::min);
+            let table = report.severe_kn[j].expect("severe stick-slip inside the grid");
+            assert!(
+                (table - on_row).abs() < 1e-9,
+                "Ω {rpm}: table {table}, contour {on_row}"
+            );
+            // The 10 % onset lies at or before the severe level.
+            let (_, hi) = report.onset_kn[j].expect("onset inside the grid");
+            assert!(hi <= table.ceil(), "{:?} vs {table}", report.onset_kn[j]);
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -43,7 +43,7 @@ pub struct McArgs {
     /// Top speed Ω (plain number: RPM).
     #[arg(long, value_name = "SPEED")]
     pub rpm: Option<String>,
-    /// Weight on bit W̄ob (plain number: kN).
+    /// Weight on bit WOB (plain number: kN).
     #[arg(long, value_name = "FORCE")]
     pub wob: Option<String>,
     /// Length of the stochastic run (plain number: s).
@@ -116,7 +116,7 @@ pub struct ProcessSummary {
     pub window_s: (f64, f64),
     /// Operating point.
     pub top_speed_rpm: f64,
-    /// W̄ob, N.
+    /// WOB, N.
     pub weight_on_bit_n: f64,
     /// Wall time (warm-up, samples, reduction), s.
     pub wall_time_s: f64,
@@ -653,7 +653,7 @@ pub fn run(args: &McArgs) -> Result<()> {
         let s = &e.summary;
         let q = &s.stick_slip_severity_pct.quantiles;
         println!(
-            "{}: {} samples ({} failed), Ω = {:.1} RPM, W̄ob = {:.1} kN, scheme {}, Δ = {} s",
+            "{}: {} samples ({} failed), Ω = {:.1} RPM, WOB = {:.1} kN, scheme {}, Δ = {} s",
             s.process.name,
             s.samples,
             s.failed,

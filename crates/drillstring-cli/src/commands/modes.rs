@@ -60,7 +60,7 @@ pub struct ModesReport {
     pub modes: Vec<ModeRow>,
     /// Distance above the bit where the prestressed string goes from tension to compression, m.
     pub neutral_point_m: f64,
-    /// W̄ob used for the prestress, N.
+    /// WOB used for the prestress, N.
     pub weight_on_bit_n: f64,
     /// Flexible torsional and axial modes kept by the reduced model.
     pub reduced_model_modes: (usize, usize),
@@ -148,7 +148,7 @@ pub fn print_table(report: &ModesReport) {
         );
     }
     println!(
-        "Neutral point: {:.1} m above the bit at W̄ob = {:.1} kN",
+        "Neutral point: {:.1} m above the bit at WOB = {:.1} kN",
         report.neutral_point_m,
         report.weight_on_bit_n / 1e3
     );

@@ -78,7 +78,7 @@ pub struct SimulationReport {
     pub top_speed_rad_s: f64,
     /// Top speed, RPM.
     pub top_speed_rpm: f64,
-    /// W̄ob, N.
+    /// WOB, N.
     pub weight_on_bit_n: f64,
     /// Simulated time, s.
     pub duration_s: f64,
@@ -290,7 +290,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     }
     let s = &report.summary;
     println!(
-        "{} model, {} law, Ω = {:.1} RPM, W̄ob = {:.1} kN, {} s",
+        "{} model, {} law, Ω = {:.1} RPM, WOB = {:.1} kN, {} s",
         report.model,
         report.law,
         report.top_speed_rpm,

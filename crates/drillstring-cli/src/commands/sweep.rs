@@ -1,6 +1,6 @@
 //! `drillstring sweep`: the case run for each value of one or more config keys (the product
 //! of several, or paired with `--zip`) — damping (Figs 3.33/3.34), the bit–rock coefficients
-//! b1…b5 (Figs 3.35–3.41), the stochastic parameters (cases C1–C3, Figs 4.34/4.35), W̄ob, Ω.
+//! b1…b5 (Figs 3.35–3.41), the stochastic parameters (cases C1–C3, Figs 4.34/4.35), WOB, Ω.
 
 use crate::commands::grid_runner::{
     DETERMINISTIC_SCALARS, GridRun, STOCHASTIC_SCALARS, Schedule, deterministic_outcome, run_grid,

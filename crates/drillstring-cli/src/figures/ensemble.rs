@@ -123,8 +123,8 @@ impl<'a> Process<'a> {
         self.e.top_speed_rpm * PI / 30.0
     }
 
-    /// "Bit speed, CP process: Ω = 95.5 RPM, WOB = 100 kN, 40 samples". "WOB" rather than
-    /// "W̄ob": the bitmap renderer sets a combining macron over the following letter.
+    /// "Bit speed, CP process: Ω = 95.5 RPM, WOB = 100 kN, 40 samples" (WOB: the mean weight
+    /// on bit).
     fn title(&self, what: &str) -> String {
         format!(
             "{what}, {}: {}",
@@ -424,6 +424,16 @@ fn cutting_coefficient(p: &Process<'_>) -> Figure {
     );
     series.push(line("mean μ_A4", t.clone(), mean, p.color));
     let a4m = mega(p.e.a4m);
+    // In the legend rather than beside its line: the realizations cover the whole panel.
+    if let Some((a, b)) = span(&t) {
+        series.push(Series {
+            name: format!("a4m = {a4m:.3} MN rad"),
+            x: vec![a, b],
+            y: vec![a4m; 2],
+            style: Style::Dashed,
+            color: Some(DETERMINISTIC_COLOR),
+        });
+    }
     Figure {
         title: p.title("Cutting coefficient"),
         panels: vec![Panel {
@@ -437,7 +447,6 @@ fn cutting_coefficient(p: &Process<'_>) -> Figure {
                 Vec::new()
             },
             series,
-            hlines: vec![(a4m, format!("a4m = {a4m:.3} MN rad"))],
             y_range,
             ..Panel::default()
         }],

@@ -17,7 +17,7 @@ const SHAPES_PER_FIGURE: usize = 4;
 /// What the modal figures are drawn from: the results `drillstring modes` has computed.
 #[derive(Debug, Clone, Copy)]
 pub struct ModalResults<'a> {
-    /// The case (section names and lengths, W̄ob).
+    /// The case (section names and lengths, WOB).
     pub case: &'a Case,
     /// The FE model (node depths, element sections).
     pub fe: &'a FeModel,

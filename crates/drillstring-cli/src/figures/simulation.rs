@@ -71,8 +71,8 @@ impl<'a> History<'a> {
         self.column(|o| o.time)
     }
 
-    /// "WOB = 100 kN, Ω = 95.5 RPM, t = 210–250 s". "WOB" rather than "W̄ob": the bitmap
-    /// renderer sets a combining macron over the following letter.
+    /// "WOB = 100 kN, Ω = 95.5 RPM, t = 210–250 s": WOB is the mean weight on bit (the
+    /// dissertation's W with a bar, which fonts set over the wrong letter).
     fn title(&self, what: &str) -> String {
         let (t0, t1) = self.span();
         format!(
@@ -137,9 +137,14 @@ fn bit_speed(h: &History<'_>) -> Figure {
             x_label: time_axis(),
             x_range: Some(h.span()),
             y_label: "Rotational speed (rad/s)".into(),
+            // The top dashed over the bit: where the bit turns at the top's speed (no
+            // stick-slip) both stay visible.
             series: vec![
                 line("bit", t.clone(), h.column(|o| o.bit_speed), 0),
-                line("top", t, h.column(|o| o.top_speed), 1),
+                Series {
+                    style: Style::Dashed,
+                    ..line("top", t, h.column(|o| o.top_speed), 1)
+                },
             ],
             y_range: Some(from_zero(
                 h.obs.iter().map(|o| o.bit_speed.max(o.top_speed)),
@@ -184,8 +189,16 @@ fn torques(h: &History<'_>) -> Figure {
             x_range: Some(h.span()),
             y_label: torque_axis(),
             series: vec![
-                line("top drive", t.clone(), h.column(|o| kilo(o.top_torque)), 1),
-                line("on bit (TOB)", t, h.column(|o| kilo(o.torque_on_bit)), 0),
+                line(
+                    "on bit (TOB)",
+                    t.clone(),
+                    h.column(|o| kilo(o.torque_on_bit)),
+                    0,
+                ),
+                Series {
+                    style: Style::Dashed,
+                    ..line("top drive", t, h.column(|o| kilo(o.top_torque)), 1)
+                },
             ],
             y_range: Some(from_zero(
                 h.obs

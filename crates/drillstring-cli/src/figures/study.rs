@@ -1,5 +1,5 @@
 //! Figures of studies: stability maps (Figs 3.32/3.33), the stochastic S_ss envelope and
-//! standard deviation against W̄ob or Ω (Fig 4.31), and the comparison plots of sweeps — bit–rock
+//! standard deviation against WOB or Ω (Fig 4.31), and the comparison plots of sweeps — bit–rock
 //! curves (Figs 3.35–3.37, 3.39–3.40), bit-speed overlays (Figs 3.38, 3.41) and ECDFs of S_ss
 //! (Figs 4.33, 4.35).
 
@@ -14,11 +14,11 @@ use drillstring::study::SEVERE_STICK_SLIP_PCT;
 use std::path::Path;
 
 /// What a map's figures are drawn from: the grid in flag units and the outcomes in row-major
-/// order (process, then W̄ob, then Ω).
+/// order (process, then WOB, then Ω).
 pub struct MapData<'a> {
     /// "deterministic", or the processes of a stochastic map.
     pub processes: &'a [&'static str],
-    /// W̄ob values, kN.
+    /// WOB values, kN.
     pub wob_kn: &'a [f64],
     /// Ω values, RPM.
     pub rpm: &'a [f64],
@@ -33,7 +33,7 @@ fn severity_label() -> String {
 }
 
 fn wob_axis() -> String {
-    "Weight on bit W̄ob (kN)".into()
+    "Weight on bit WOB (kN)".into()
 }
 
 fn rpm_axis() -> String {
@@ -103,7 +103,10 @@ pub fn render_map_figures(d: &MapData<'_>, dir: &Path) -> Result<()> {
             } else {
                 render_heatmap(
                     &map(
-                        "Stability map: stick-slip severity".into(),
+                        format!(
+                            "Stability map: stick-slip severity, contour at the severe \
+                             {SEVERE_STICK_SLIP_PCT} %"
+                        ),
                         "Stick-slip severity (%)".into(),
                         z("stick_slip_severity_pct"),
                         SEVERE_STICK_SLIP_PCT,
@@ -121,7 +124,7 @@ pub fn render_map_figures(d: &MapData<'_>, dir: &Path) -> Result<()> {
             "severity_vs_wob",
         )?;
     } else if d.wob_kn.len() == 1 && d.rpm.len() >= 2 {
-        let title = format!("W̄ob = {} kN", d.wob_kn[0]);
+        let title = format!("WOB = {} kN", d.wob_kn[0]);
         render(
             &severity_curves(d, &blocks, d.rpm, rpm_axis(), title),
             dir,
@@ -236,7 +239,7 @@ pub struct SweepData<'a> {
     pub law_sweep: bool,
 }
 
-/// Nominal weight on bit of the bit–rock curves, 𝒲ob = W̄ob = 100 kN as in Figs 3.35–3.40, N.
+/// Nominal weight on bit of the bit–rock curves, 𝒲ob = WOB = 100 kN as in Figs 3.35–3.40, N.
 const LAW_CURVE_WEIGHT_ON_BIT: f64 = 100e3;
 /// Bit-speed span of the law curves, rad/s (2.5 × the default Ω).
 const LAW_CURVE_SPEED: f64 = 25.0;

@@ -78,7 +78,11 @@ fn value_row(
     }
 }
 
-/// A measured value against a range.
+/// Decimals of the ranges as the dissertation prints them (whole per cent: "123–128 %",
+/// "2–3 %"); a value is compared with them rounded to that precision, so 128.05 % is 128 %.
+const PRINTED_DECIMALS: i32 = 0;
+
+/// A measured value against a range printed with [`PRINTED_DECIMALS`] decimals.
 fn range_row(
     q: &str,
     (lo, hi): (f64, f64),
@@ -86,7 +90,10 @@ fn range_row(
     measured: Option<f64>,
     source: &str,
 ) -> Row {
+    let scale = 10f64.powi(PRINTED_DECIMALS);
+    let printed = |m: f64| (m * scale).round() / scale;
     let outside = |m: f64| {
+        let m = printed(m);
         if m < lo {
             m - lo
         } else if m > hi {
@@ -95,13 +102,16 @@ fn range_row(
             0.0
         }
     };
+    let digits = PRINTED_DECIMALS.max(0) as usize;
     Row {
         quantity: q.into(),
         dissertation: format!("{lo}–{hi} {unit}"),
-        measured: measured.map_or(MISSING.into(), |m| format!("{m:.2} {unit}")),
+        measured: measured.map_or(MISSING.into(), |m| {
+            format!("{m:.2} {unit} ({:.digits$} as printed)", printed(m))
+        }),
         difference: measured.map_or("—".into(), |m| match outside(m) {
             0.0 => "within the range".into(),
-            d => format!("{d:+.2} {unit} outside"),
+            d => format!("{d:+.digits$} {unit} outside"),
         }),
         agrees: measured.map(|m| outside(m) == 0.0),
         source: source.into(),
@@ -378,7 +388,9 @@ pub fn section(l: &Loaded) -> String {
     let mut s = format!(
         "<p>The numbers of the dissertation (SPEC §5; default case, Ω = 95.5 RPM) beside this \
          run's, each read from the summary.json linked in the last column. {agree} of {} agree \
-         within the stated tolerance. {}</p>",
+         within the stated tolerance; ranges are compared at the precision the dissertation \
+         prints them (whole per cent), so a mean of 128.05 % is 128 %, inside 123–128 %. \
+         {}</p>",
         rows.len(),
         super::html::escape(&super::record::sample_note(&l.record))
     );
@@ -417,4 +429,19 @@ pub fn section(l: &Loaded) -> String {
         &classes,
     ));
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_compare_at_the_printed_precision() {
+        let row = |m: f64| range_row("mean S_ss", STOCHASTIC_100_PCT, "%", Some(m), "x");
+        assert_eq!(row(128.05).agrees, Some(true));
+        assert_eq!(row(128.49).agrees, Some(true));
+        assert_eq!(row(128.5).agrees, Some(false));
+        assert_eq!(row(122.4).difference, "-1 % outside");
+        assert!(row(128.05).measured.contains("128 as printed"));
+    }
 }

@@ -50,6 +50,7 @@ figure svg { display: block; width: 100%; height: auto; max-width: 1000px; margi
 figcaption { font-size: 0.92rem; margin-top: 0.6rem; color: var(--ink); }
 figcaption .source { display: block; color: var(--muted); margin-top: 0.3rem; }
 code { font-family: "DejaVu Sans Mono", Menlo, Consolas, monospace; font-size: 0.86em; background: #eef0f4; padding: 0.05rem 0.3rem; border-radius: 3px; }
+code.command span { white-space: nowrap; }
 a { color: var(--accent); }
 @media (max-width: 60rem) { .layout { display: block; } nav { position: static; height: auto; border-right: 0; } main { padding: 1rem; } }
 @media print { nav { display: none; } .layout { display: block; } }
@@ -121,6 +122,16 @@ pub fn table(headers: &[&str], rows: &[Vec<Cell>], row_classes: &[&str]) -> Stri
     out
 }
 
+/// A command line as code that wraps only between its words: a browser would otherwise break
+/// `--config` after a hyphen. Copying it gives the command as typed.
+pub fn command(text: &str) -> String {
+    let words: Vec<String> = text
+        .split(' ')
+        .map(|w| format!("<span>{}</span>", escape(w)))
+        .collect();
+    format!("<code class=\"command\">{}</code>", words.join(" "))
+}
+
 /// A link to a file of the report.
 pub fn file_link(path: &str) -> String {
     format!("<a href=\"{}\">{}</a>", escape(path), escape(path))
@@ -128,14 +139,14 @@ pub fn file_link(path: &str) -> String {
 
 /// A figure: the inline SVG, its caption, links to its data and image files, and the command
 /// that regenerates it.
-pub fn figure(svg: &str, caption: &str, files: &[String], command: &str) -> String {
+pub fn figure(svg: &str, caption: &str, files: &[String], regenerate: &str) -> String {
     let links: Vec<String> = files.iter().map(|f| file_link(f)).collect();
     format!(
         "<figure>\n{svg}\n<figcaption>{}<span class=\"source\">Data: {} · \
-         Regenerate: <code>{}</code></span></figcaption>\n</figure>\n",
+         Regenerate: {}</span></figcaption>\n</figure>\n",
         escape(caption),
         links.join(", "),
-        escape(command)
+        command(regenerate)
     )
 }
 
@@ -158,6 +169,16 @@ mod tests {
     #[test]
     fn escapes_markup() {
         assert_eq!(escape("a<b & \"c\""), "a&lt;b &amp; &quot;c&quot;");
+    }
+
+    #[test]
+    fn commands_break_only_between_words() {
+        assert_eq!(
+            command("drillstring map --out a&b"),
+            "<code class=\"command\"><span>drillstring</span> <span>map</span> \
+             <span>--out</span> <span>a&amp;b</span></code>"
+        );
+        assert!(CSS.contains("code.command span { white-space: nowrap; }"));
     }
 
     #[test]

@@ -99,6 +99,15 @@ fn figures(l: &Loaded, study: &StudyRecord, specs: &[FigureSpec]) -> Result<Stri
     Ok(out)
 }
 
+/// "Fig 3.20" or "Figs 3.22, 3.10": the dissertation's figure numbers, singular or plural.
+fn figs(numbers: &str) -> String {
+    if numbers.contains([',', '–']) {
+        format!("Figs {numbers}")
+    } else {
+        format!("Fig {numbers}")
+    }
+}
+
 fn fmt(v: Option<f64>, digits: usize) -> String {
     v.map_or("—".into(), |v| format!("{v:.digits$}"))
 }
@@ -135,7 +144,7 @@ fn overview(l: &Loaded, case: &Case) -> String {
         .map(|st| {
             vec![
                 Cell::Html(html::file_link(&format!("{}/summary.json", st.folder))),
-                Cell::Html(format!("<code>{}</code>", escape(&st.command))),
+                Cell::Html(html::command(&st.command)),
             ]
         })
         .collect();
@@ -182,7 +191,7 @@ fn modes_section(l: &Loaded) -> Result<String> {
         let _ = write!(
             s,
             "<p>Flexible modes of the constrained string (Table 3.2 numbering) and their damping \
-             ratios (Eq 3.41). Neutral point {} m above the bit at W̄ob = {} kN.</p>",
+             ratios (Eq 3.41). Neutral point {} m above the bit at WOB = {} kN.</p>",
             fmt(l.num(f, "/neutral_point_m"), 1),
             fmt(l.num(f, "/weight_on_bit_n").map(|w| w / 1e3), 1)
         );
@@ -242,7 +251,7 @@ fn deterministic_section(l: &Loaded) -> Result<String> {
         &[
             "run",
             "model",
-            "W̄ob (kN)",
+            "WOB (kN)",
             "S_ss (%)",
             "dominant frequency (Hz)",
             "ROP (m/h)",
@@ -257,11 +266,11 @@ fn deterministic_section(l: &Loaded) -> Result<String> {
     for st in l.studies("deterministic") {
         let wob = fmt(st.weight_on_bit_kn, 0);
         let model = st.model.clone().unwrap_or_default();
-        let _ = write!(s, "<h3>W̄ob = {wob} kN, {} model</h3>", escape(&model));
+        let _ = write!(s, "<h3>WOB = {wob} kN, {} model</h3>", escape(&model));
         let (bit, doc, fft) = if wob == "65" {
-            ("Figs 3.19", "Fig 3.20", "Fig 3.21")
+            (figs("3.19"), figs("3.20"), figs("3.21"))
         } else {
-            ("Figs 3.22, 3.10", "Figs 3.29", "Fig 3.31")
+            (figs("3.22, 3.10"), figs("3.29"), figs("3.31"))
         };
         let specs = if model == "reduced" {
             vec![
@@ -323,37 +332,55 @@ fn map_section(l: &Loaded) -> Result<String> {
             .and_then(Value::as_array)
             .cloned()
             .unwrap_or_default();
+        let onset_pct = fmt(l.num(f, "/onset_pct"), 0);
+        let severe_pct = fmt(l.num(f, "/severe_pct"), 0);
         let _ = write!(
             s,
             "<p>S_ss of one deterministic run (reduced model, steady-state window {} s) at each \
-             of {} W̄ob × {} Ω points; the contour marks S_ss = {} %, where the dissertation calls \
-             stick-slip severe (Fig 3.32).</p>",
+             of {} WOB × {} Ω points. Two levels: stick-slip <em>appears</em> where S_ss first \
+             reaches {onset_pct} % (the onset the dissertation places between 68 and 70 kN), \
+             and is <em>severe</em> from S_ss = {severe_pct} %, the map's contour (Fig 3.32). \
+             The table reads both from the map: the onset as the grid values it lies between, \
+             the severe level interpolated linearly between grid values, as the contour is \
+             drawn.</p>",
             fmt(l.num(f, "/window_s"), 0),
             wob,
             rpm.len(),
-            fmt(l.num(f, "/severe_pct"), 0)
         );
-        let onset = l
-            .get(f, "/onset_kn")
-            .and_then(Value::as_array)
-            .cloned()
-            .unwrap_or_default();
+        let array = |key: &str| {
+            l.get(f, key)
+                .and_then(Value::as_array)
+                .cloned()
+                .unwrap_or_default()
+        };
+        let (onset, severe) = (array("/onset_kn"), array("/severe_kn"));
         let rows: Vec<Vec<Cell>> = rpm
             .iter()
-            .zip(&onset)
-            .map(|(r, o)| {
-                let pair = o.as_array().map(|p| (p[0].as_f64(), p[1].as_f64()));
+            .enumerate()
+            .map(|(j, r)| {
+                let pair = onset
+                    .get(j)
+                    .and_then(Value::as_array)
+                    .map(|p| (p[0].as_f64(), p[1].as_f64()));
                 vec![
                     Cell::Num(fmt(r.as_f64(), 1)),
                     Cell::Text(match pair {
                         Some((Some(a), Some(b))) => format!("between {a} and {b} kN"),
                         _ => "not inside the grid".into(),
                     }),
+                    Cell::Text(match severe.get(j).and_then(Value::as_f64) {
+                        Some(w) => format!("{w:.1} kN"),
+                        None => "not inside the grid".into(),
+                    }),
                 ]
             })
             .collect();
         s.push_str(&table(
-            &["Ω (RPM)", "onset of severe stick-slip"],
+            &[
+                "Ω (RPM)",
+                &format!("stick-slip appears (S_ss first ≥ {onset_pct} %)"),
+                &format!("severe stick-slip (S_ss = {severe_pct} %, the contour)"),
+            ],
             &rows,
             &[],
         ));
@@ -362,7 +389,7 @@ fn map_section(l: &Loaded) -> Result<String> {
             st,
             &[FigureSpec::new(
                 "stability_map",
-                "Stability map: stick-slip severity over W̄ob and Ω (Fig 3.32a).",
+                "Stability map: stick-slip severity over WOB and Ω, with the contour of severe stick-slip (Fig 3.32a).",
                 &["map.parquet"],
             )],
         )?);
@@ -415,7 +442,7 @@ fn processes_section(l: &Loaded) -> Result<String> {
     }
     s.push_str(&table(
         &[
-            "W̄ob (kN)",
+            "WOB (kN)",
             "process",
             "parameters",
             "h",
@@ -426,16 +453,16 @@ fn processes_section(l: &Loaded) -> Result<String> {
         &rows,
         &[],
     ));
-    let data: &[&str] = &["envelopes.parquet"];
+    let both: &[&str] = &["envelopes.parquet", "realizations.parquet"];
     for st in l.studies("ensembles") {
-        let _ = write!(s, "<h3>W̄ob = {} kN</h3>", fmt(st.weight_on_bit_kn, 0));
+        let _ = write!(s, "<h3>WOB = {} kN</h3>", fmt(st.weight_on_bit_kn, 0));
         s.push_str(&figures(
             l,
             st,
             &[
-                FigureSpec::new("cutting_coefficient_ou", "Cutting coefficient A4 of the OU process: realizations, mean and ±3σ envelope (Fig 4.8).", data),
-                FigureSpec::new("cutting_coefficient_cp", "Cutting coefficient A4 of the coupled process: realizations, mean and ±3σ envelope (Fig 4.13).", data),
-                FigureSpec::new("cutting_coefficient_spectrogram_cp", "Spectrogram of A4 of the coupled process (Figs 4.14, 4.18).", data),
+                FigureSpec::new("cutting_coefficient_ou", "Cutting coefficient A4 of the OU process: three realizations, mean and ±3σ envelope (Fig 4.8).", both),
+                FigureSpec::new("cutting_coefficient_cp", "Cutting coefficient A4 of the coupled process: three realizations, mean and ±3σ envelope (Fig 4.13).", both),
+                FigureSpec::new("cutting_coefficient_spectrogram_cp", "Spectrogram of A4 of the first realization of the coupled process (Figs 4.14, 4.18).", &["realizations.parquet"]),
             ],
         )?);
     }
@@ -475,7 +502,7 @@ fn ensembles_section(l: &Loaded) -> Result<String> {
     }
     s.push_str(&table(
         &[
-            "W̄ob (kN)",
+            "WOB (kN)",
             "process",
             "samples",
             "failed",
@@ -492,8 +519,9 @@ fn ensembles_section(l: &Loaded) -> Result<String> {
     ));
     let env: &[&str] = &["envelopes.parquet"];
     let smp: &[&str] = &["samples.parquet"];
+    let one: &[&str] = &["realizations.parquet"];
     for st in l.studies("ensembles") {
-        let _ = write!(s, "<h3>W̄ob = {} kN</h3>", fmt(st.weight_on_bit_kn, 0));
+        let _ = write!(s, "<h3>WOB = {} kN</h3>", fmt(st.weight_on_bit_kn, 0));
         let mut specs = Vec::new();
         for (p, name, real, env_fig, tob, psd) in [
             ("ou", "OU", "4.20", "4.21, 4.22", "4.24", "4.25"),
@@ -501,17 +529,45 @@ fn ensembles_section(l: &Loaded) -> Result<String> {
         ] {
             specs.push(FigureSpec::new(
                 format!("realization_{p}"),
-                format!("One realization of the bit speed, {name} process (Fig {real})."),
+                format!(
+                    "One realization of the bit speed, {name} process ({}).",
+                    figs(real)
+                ),
+                one,
+            ));
+            specs.push(FigureSpec::new(
+                format!("bit_speed_envelope_{p}"),
+                format!(
+                    "95 % envelope of the bit speed against the deterministic response, {name} \
+                     process ({}).",
+                    figs(env_fig)
+                ),
                 env,
             ));
-            specs.push(FigureSpec::new(format!("bit_speed_envelope_{p}"), format!("95 % envelope of the bit speed against the deterministic response, {name} process (Figs {env_fig})."), env));
             specs.push(FigureSpec::new(
                 format!("axial_speed_envelope_{p}"),
                 format!("95 % envelope of the bit axial speed, {name} process."),
                 env,
             ));
-            specs.push(FigureSpec::new(format!("tob_vs_speed_envelope_{p}"), format!("Stochastic bit–rock interaction: torque on bit against bit speed, {name} process (Fig {tob})."), env));
-            specs.push(FigureSpec::new(format!("psd_envelope_{p}"), format!("Mean power spectral density of the bit speed with its envelope, {name} process (Fig {psd})."), env));
+            specs.push(FigureSpec::new(
+                format!("tob_vs_speed_envelope_{p}"),
+                format!(
+                    "Stochastic bit–rock interaction: torque on bit against bit speed, median \
+                     and 95 % band per speed bin over all samples, with 20 s of the first \
+                     sample, {name} process ({}).",
+                    figs(tob)
+                ),
+                &["torque_speed.parquet", "realizations.parquet"],
+            ));
+            specs.push(FigureSpec::new(
+                format!("psd_envelope_{p}"),
+                format!(
+                    "Mean power spectral density of the bit speed with its envelope, {name} \
+                     process ({}).",
+                    figs(psd)
+                ),
+                &["spectra.parquet"],
+            ));
         }
         specs.push(FigureSpec::new(
             "convergence",
@@ -529,14 +585,14 @@ fn ecdf_section(l: &Loaded) -> Result<String> {
          deterministic value (Fig 4.30).</p>",
     );
     for st in l.studies("ensembles") {
-        let _ = write!(s, "<h3>W̄ob = {} kN</h3>", fmt(st.weight_on_bit_kn, 0));
+        let _ = write!(s, "<h3>WOB = {} kN</h3>", fmt(st.weight_on_bit_kn, 0));
         s.push_str(&figures(
             l,
             st,
             &[FigureSpec::new(
                 "severity_ecdf",
                 format!(
-                    "ECDF of S_ss, OU and CP, W̄ob = {} kN (Fig 4.30).",
+                    "ECDF of S_ss, OU and CP, WOB = {} kN (Fig 4.30).",
                     fmt(st.weight_on_bit_kn, 0)
                 ),
                 &["samples.parquet"],
@@ -576,7 +632,7 @@ pub fn local_links(page: &str) -> Vec<String> {
     page.split("href=\"")
         .skip(1)
         .filter_map(|rest| rest.split('"').next())
-        .filter(|h| !h.starts_with('#') && !h.contains("://"))
+        .filter(|h| !h.starts_with('#') && !h.starts_with("data:") && !h.contains("://"))
         .map(|h| h.replace("&amp;", "&"))
         .collect()
 }

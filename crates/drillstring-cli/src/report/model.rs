@@ -62,7 +62,7 @@ pub fn parameters(case: &Case, l: &Loaded) -> String {
             "RPM",
         ),
         row(
-            "W̄ob of the studies",
+            "mean weight on bit WOB of the studies",
             "65, 100 (deterministic); 68, 100 (stochastic)".into(),
             "kN",
         ),

@@ -14,7 +14,7 @@ pub struct StudyRecord {
     pub folder: String,
     /// "modes", "deterministic", "map" or "ensembles".
     pub kind: String,
-    /// W̄ob of the study, kN (none for modes and the map).
+    /// WOB of the study, kN (none for modes and the map).
     pub weight_on_bit_kn: Option<f64>,
     /// "reduced", "full" or "full + K_g" for deterministic runs.
     pub model: Option<String>,
@@ -108,7 +108,7 @@ impl Loaded {
         self.record.studies.iter().filter(move |s| s.kind == kind)
     }
 
-    /// The folder of the reduced deterministic run, or the ensembles, at a W̄ob.
+    /// The folder of the reduced deterministic run, or the ensembles, at a WOB.
     pub fn folder_at(&self, kind: &str, wob_kn: f64, model: Option<&str>) -> Option<&str> {
         self.studies(kind)
             .find(|s| s.weight_on_bit_kn == Some(wob_kn) && s.model.as_deref() == model)
@@ -128,9 +128,9 @@ impl Loaded {
     }
 }
 
-/// S_ss at one W̄ob: deterministic over the stochastic window, and mean ± std of OU and CP.
+/// S_ss at one WOB: deterministic over the stochastic window, and mean ± std of OU and CP.
 pub struct SeverityRow {
-    /// W̄ob, kN.
+    /// WOB, kN.
     pub weight_on_bit_kn: f64,
     /// Deterministic S_ss, %.
     pub deterministic: Option<f64>,
@@ -140,7 +140,7 @@ pub struct SeverityRow {
     pub cp: Option<(f64, f64)>,
 }
 
-/// S_ss deterministic vs stochastic for every ensemble W̄ob.
+/// S_ss deterministic vs stochastic for every ensemble WOB.
 pub fn severity_rows(l: &Loaded) -> Vec<SeverityRow> {
     l.studies("ensembles")
         .map(|s| {
