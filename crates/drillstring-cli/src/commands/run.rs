@@ -514,6 +514,26 @@ mod tests {
         assert!((estimate - (8.0 + 20.0)).abs() < 1e-12, "{estimate}");
     }
 
+    /// The whole study at full length (the map, the full-model checks, 250 s ensembles) with
+    /// one lock-step batch per ensemble instead of 1000 samples: every figure draws as much
+    /// data as in the default run (whose report is the same size to within 1 %), in a fraction
+    /// of its time.
+    #[test]
+    fn the_full_length_report_fits_in_2_mb() {
+        let out = temp_dir("run-size");
+        run(&RunArgs {
+            samples: Some(BATCH_LANES as u64),
+            quick: false,
+            ..quick_args(&out)
+        })
+        .expect("run");
+        let bytes = std::fs::metadata(out.join("index.html"))
+            .expect("index.html")
+            .len();
+        assert!(bytes <= 2_000_000, "the report is {bytes} bytes");
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
     #[test]
     fn timestamps_are_utc_calendar_dates() {
         let t = UNIX_EPOCH + Duration::from_secs(951_782_400 + 3_723); // 2000-02-29 01:02:03
@@ -564,11 +584,13 @@ mod tests {
         // A quick run is a smoke test: no estimate from its timings, no advice to pass the
         // default sample count.
         assert!(record["full_study_estimate_s"].is_null());
-        assert!(
-            html.contains("Without --quick"),
-            "the quick note is missing"
-        );
+        assert!(html.contains("A smoke test"), "the quick note is missing");
         assert!(!html.contains("--samples 1000"), "advises the default");
+        // The bar of W̄ob would be set over the "o" (U+0304 combining macron).
+        assert!(
+            !html.contains('\u{304}'),
+            "a combining macron in the report"
+        );
 
         let first = std::fs::metadata(&index)
             .and_then(|m| m.modified())

@@ -10,6 +10,7 @@ use drillstring::config::Case;
 use drillstring::ensemble::{ConvergenceRow, MonteCarlo, step_convergence};
 use drillstring::stochastic::SchemeChoice;
 use drillstring::verify::{CheckReport, run_all};
+use std::fmt::Write as _;
 
 /// `drillstring verify`.
 #[derive(Debug, Args)]
@@ -125,23 +126,67 @@ fn print_report(report: &VerifyReport, args: &VerifyArgs) {
         );
     }
     println!();
-    println!(
-        "Step-size convergence on the drill-string case (OU, {} samples × {} s, one Brownian path per sample;",
-        args.samples, args.duration
+    print!("{}", step_table(report, args));
+}
+
+/// The step-size study as text; its mean S_ss is over the samples that completed, which it
+/// says under the table.
+fn step_table(report: &VerifyReport, args: &VerifyArgs) -> String {
+    let mut out = format!(
+        "Step-size convergence on the drill-string case (OU, {} samples × {} s, one Brownian \
+         path per sample;\nreference: modified Heun at Δ = {} s)\n",
+        args.samples, args.duration, report.finest_dt_s
     );
-    println!("reference: modified Heun at Δ = {} s)", report.finest_dt_s);
-    println!(
-        "{:<22} {:>10} {:>14} {:>22} {:>7}",
-        "scheme", "Δ (s)", "mean S_ss (%)", "mean |ΔS_ss| (points)", "failed"
-    );
-    println!(
-        "(means over the samples that completed at both this Δ and the reference; failed \
-         samples are counted, not averaged)"
+    let _ = writeln!(
+        out,
+        "{:<22} {:>10} {:>15} {:>23} {:>7}",
+        "scheme", "Δ (s)", "mean S_ss* (%)", "mean |ΔS_ss|* (points)", "failed"
     );
     for r in &report.step_convergence {
-        println!(
-            "{:<22} {:>10.2e} {:>14.3} {:>22.4} {:>7}",
+        let _ = writeln!(
+            out,
+            "{:<22} {:>10.2e} {:>15.3} {:>23.4} {:>7}",
             r.scheme, r.dt, r.mean_severity_pct, r.mean_abs_difference_pct, r.failed
         );
+    }
+    out.push_str(
+        "* over the samples that completed at this Δ and in the reference; the failed ones are \
+         counted in the last column, not averaged\n",
+    );
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::input::CaseArgs;
+
+    #[test]
+    fn the_step_table_says_its_means_are_over_completed_samples() {
+        let report = VerifyReport {
+            status: "complete",
+            checks: Vec::new(),
+            step_convergence: vec![ConvergenceRow {
+                scheme: "modified-heun",
+                dt: 2e-3,
+                mean_severity_pct: 110.9,
+                mean_abs_difference_pct: 0.01,
+                failed: 3,
+            }],
+            finest_dt_s: FINEST_DT,
+            passed: true,
+        };
+        let args = VerifyArgs {
+            case: CaseArgs::default(),
+            seed: 1,
+            samples: 8,
+            duration: 50.0,
+            json: false,
+            out: None,
+            force: false,
+        };
+        let text = step_table(&report, &args);
+        assert!(text.contains("mean S_ss* (%)"), "{text}");
+        assert!(text.contains("* over the samples that completed"), "{text}");
     }
 }

@@ -107,7 +107,7 @@ fn range_row(
         quantity: q.into(),
         dissertation: format!("{lo}–{hi} {unit}"),
         measured: measured.map_or(MISSING.into(), |m| {
-            format!("{m:.2} {unit} ({:.digits$} as printed)", printed(m))
+            format!("{m:.2} {unit} ({:.digits$} rounded)", printed(m))
         }),
         difference: measured.map_or("—".into(), |m| match outside(m) {
             0.0 => "within the range".into(),
@@ -392,7 +392,7 @@ pub fn section(l: &Loaded) -> String {
          prints them (whole per cent), so a mean of 128.05 % is 128 %, inside 123–128 %. \
          {}</p>",
         rows.len(),
-        super::html::escape(&super::record::sample_note(&l.record))
+        super::html::prose(&super::record::sample_note(&l.record))
     );
     let classes: Vec<&str> = rows
         .iter()
@@ -442,6 +442,6 @@ mod tests {
         assert_eq!(row(128.49).agrees, Some(true));
         assert_eq!(row(128.5).agrees, Some(false));
         assert_eq!(row(122.4).difference, "-1 % outside");
-        assert!(row(128.05).measured.contains("128 as printed"));
+        assert!(row(128.05).measured.contains("128 rounded"));
     }
 }

@@ -50,7 +50,7 @@ figure svg { display: block; width: 100%; height: auto; max-width: 1000px; margi
 figcaption { font-size: 0.92rem; margin-top: 0.6rem; color: var(--ink); }
 figcaption .source { display: block; color: var(--muted); margin-top: 0.3rem; }
 code { font-family: "DejaVu Sans Mono", Menlo, Consolas, monospace; font-size: 0.86em; background: #eef0f4; padding: 0.05rem 0.3rem; border-radius: 3px; }
-code.command span { white-space: nowrap; }
+code.command span, .flag { white-space: nowrap; }
 a { color: var(--accent); }
 @media (max-width: 60rem) { .layout { display: block; } nav { position: static; height: auto; border-right: 0; } main { padding: 1rem; } }
 @media print { nav { display: none; } .layout { display: block; } }
@@ -132,6 +132,21 @@ pub fn command(text: &str) -> String {
     format!("<code class=\"command\">{}</code>", words.join(" "))
 }
 
+/// Text for HTML in which a flag (`--quick`) never breaks after its hyphens.
+pub fn prose(text: &str) -> String {
+    let words: Vec<String> = text
+        .split(' ')
+        .map(|w| {
+            if w.contains("--") {
+                format!("<span class=\"flag\">{}</span>", escape(w))
+            } else {
+                escape(w)
+            }
+        })
+        .collect();
+    words.join(" ")
+}
+
 /// A link to a file of the report.
 pub fn file_link(path: &str) -> String {
     format!("<a href=\"{}\">{}</a>", escape(path), escape(path))
@@ -178,7 +193,7 @@ mod tests {
             "<code class=\"command\"><span>drillstring</span> <span>map</span> \
              <span>--out</span> <span>a&amp;b</span></code>"
         );
-        assert!(CSS.contains("code.command span { white-space: nowrap; }"));
+        assert!(CSS.contains("code.command span, .flag { white-space: nowrap; }"));
     }
 
     #[test]

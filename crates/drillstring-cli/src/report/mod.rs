@@ -137,7 +137,7 @@ fn overview(l: &Loaded, case: &Case) -> String {
          study; <a href=\"run.json\">run.json</a> records how this report was made.</p>",
         case.operation.top_speed * 30.0 / std::f64::consts::PI
     );
-    let _ = write!(s, "<p class=\"note\">{}</p>", escape(&sample_note(r)));
+    let _ = write!(s, "<p class=\"note\">{}</p>", html::prose(&sample_note(r)));
     let rows: Vec<Vec<Cell>> = r
         .studies
         .iter()
@@ -474,7 +474,7 @@ fn ensembles_section(l: &Loaded) -> Result<String> {
     let _ = write!(
         s,
         "<p class=\"note\">{}</p>",
-        escape(&sample_note(&l.record))
+        html::prose(&sample_note(&l.record))
     );
     let mut rows = Vec::new();
     for st in l.studies("ensembles") {
