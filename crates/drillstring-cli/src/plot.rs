@@ -1170,7 +1170,7 @@ fn draw_path<DB: DrawingBackend>(
     }
     // A line that stays within one stroke width (a steady state in a phase portrait) would
     // vanish: it is drawn as the dot it is, the size of a marker.
-    if let ([first, .., last], true) = (pixels.as_slice(), whole_series) {
+    if let (Some(first), Some(last), true) = (pixels.first(), pixels.last(), whole_series) {
         let extent = pixels
             .iter()
             .map(|p| f64::from(p.0 - first.0).hypot(f64::from(p.1 - first.1)))
@@ -2396,6 +2396,22 @@ mod tests {
             let svg = render_svg_string(&fig).expect("a constant draws");
             assert!(svg.contains("<polyline"), "no line for {value}");
         }
+        // A steady state in x and y (TOB against bit speed at 65 kN): one point, drawn as a dot
+        // however many samples it has.
+        let fig = Figure {
+            panels: vec![Panel {
+                series: vec![Series {
+                    x: vec![10.0; 4000],
+                    y: vec![2.9; 4000],
+                    ..Series::default()
+                }],
+                x_range: Some((0.0, 25.0)),
+                y_range: Some((0.0, 3.0)),
+                ..Panel::default()
+            }],
+            ..Figure::default()
+        };
+        assert!(render_svg_string(&fig).expect("svg").contains("<circle"));
     }
 
     #[test]

@@ -422,9 +422,9 @@ fn cutting_coefficient(p: &Process<'_>) -> Figure {
             .chain(&lower)
             .copied(),
     );
-    series.push(line("mean μ_A4", t.clone(), mean, p.color));
     let a4m = mega(p.e.a4m);
-    // In the legend rather than beside its line: the realizations cover the whole panel.
+    // In the legend rather than beside its line: the realizations cover the whole panel. Under
+    // the mean, which stays on it.
     if let Some((a, b)) = span(&t) {
         series.push(Series {
             name: format!("a4m = {a4m:.3} MN rad"),
@@ -434,6 +434,7 @@ fn cutting_coefficient(p: &Process<'_>) -> Figure {
             color: Some(DETERMINISTIC_COLOR),
         });
     }
+    series.push(line("mean μ_A4", t.clone(), mean, p.color));
     Figure {
         title: p.title("Cutting coefficient"),
         panels: vec![Panel {

@@ -233,7 +233,8 @@ fn bit_panel(h: &History<'_>) -> Figure {
     );
     let tob = panel("TOB (kN m)", h.column(|o| kilo(o.torque_on_bit)), 2);
     let mut wob = panel("WOB (kN)", h.column(|o| kilo(o.weight_on_bit)), 4);
-    wob.hlines = vec![(kilo(h.weight_on_bit), "nominal".into())];
+    // Unlabelled (the caption names it): the WOB oscillates about it across the whole panel.
+    wob.hlines = vec![(kilo(h.weight_on_bit), String::new())];
     Figure {
         title: h.title("Bit dynamics"),
         panels: vec![speed, doc, tob, wob],

@@ -291,7 +291,10 @@ fn deterministic_section(l: &Loaded) -> Result<String> {
                 ),
                 FigureSpec::new(
                     "bit_panel",
-                    format!("Bit speed, depth of cut, torque and weight on bit ({doc})."),
+                    format!(
+                        "Bit speed, depth of cut, torque and weight on bit; dashed: the top \
+                         speed Ω and the nominal WOB ({doc})."
+                    ),
                     data,
                 ),
                 FigureSpec::new(
