@@ -2,14 +2,15 @@
 //! versus Stratonovich, OU moments and spectrum, E[A4] = a4m) and the step-size convergence of
 //! the default scheme on the drill-string case, as a table or JSON.
 
-use crate::args::{CaseArgs, case_table};
-use crate::output::{ensure_dir, print_json, write_json};
+use crate::input::CaseArgs;
+use crate::output::{OutputDir, SUMMARY, print_json, write_json};
 use anyhow::{Result, bail};
 use clap::Args;
 use drillstring::config::Case;
 use drillstring::ensemble::{ConvergenceRow, MonteCarlo, step_convergence};
 use drillstring::stochastic::SchemeChoice;
 use drillstring::verify::{CheckReport, run_all};
+use std::fmt::Write as _;
 
 /// `drillstring verify`.
 #[derive(Debug, Args)]
@@ -28,14 +29,24 @@ pub struct VerifyArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
-    /// Also write the report as verify.json here.
+    /// Also write the report as summary.json here.
     #[arg(long, value_name = "DIR")]
     pub out: Option<std::path::PathBuf>,
+    /// Write into DIR even if another command wrote it (its files are removed first).
+    #[arg(long)]
+    pub force: bool,
 }
+
+/// Examples shown by `--help`.
+pub const EXAMPLES: &str = "Examples:
+  drillstring verify
+  drillstring verify --json --out verification/";
 
 /// The whole report.
 #[derive(Debug, serde::Serialize)]
 pub struct VerifyReport {
+    /// "complete" once every check ran (whether or not it passed: see `passed`).
+    pub status: &'static str,
     /// Appendix B and Chapter 4 checks.
     pub checks: Vec<CheckReport>,
     /// Δ-convergence of the schemes on the drill-string case (Section 4.3 protocol, OU).
@@ -52,7 +63,12 @@ const FINEST_DT: f64 = 1.25e-4;
 
 /// Runs the command.
 pub fn run(args: &VerifyArgs) -> Result<()> {
-    let case = Case::from_table(case_table(args.case.config.as_deref())?)?;
+    let out = args
+        .out
+        .as_deref()
+        .map(|dir| OutputDir::prepare(dir, "verify", args.force))
+        .transpose()?;
+    let case = Case::from_table(args.case.table()?)?;
     let checks = run_all(args.seed);
     let mc = MonteCarlo::new(&case, &case.stochastic.ou)?;
     let rows = step_convergence(
@@ -68,14 +84,16 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
     );
     let passed = checks.iter().all(|c| c.passed);
     let report = VerifyReport {
+        status: "complete",
         checks,
         step_convergence: rows,
         finest_dt_s: FINEST_DT,
         passed,
     };
-    if let Some(dir) = &args.out {
-        ensure_dir(dir)?;
-        write_json(&dir.join("verify.json"), &report)?;
+    if let Some(dir) = &out {
+        let staging = dir.stage()?;
+        write_json(&staging.join(SUMMARY), &report)?;
+        staging.commit()?;
     }
     if args.json {
         print_json(&report)?;
@@ -108,19 +126,67 @@ fn print_report(report: &VerifyReport, args: &VerifyArgs) {
         );
     }
     println!();
-    println!(
-        "Step-size convergence on the drill-string case (OU, {} samples × {} s, one Brownian path per sample;",
-        args.samples, args.duration
+    print!("{}", step_table(report, args));
+}
+
+/// The step-size study as text; its mean S_ss is over the samples that completed, which it
+/// says under the table.
+fn step_table(report: &VerifyReport, args: &VerifyArgs) -> String {
+    let mut out = format!(
+        "Step-size convergence on the drill-string case (OU, {} samples × {} s, one Brownian \
+         path per sample;\nreference: modified Heun at Δ = {} s)\n",
+        args.samples, args.duration, report.finest_dt_s
     );
-    println!("reference: modified Heun at Δ = {} s)", report.finest_dt_s);
-    println!(
-        "{:<22} {:>10} {:>14} {:>22} {:>7}",
-        "scheme", "Δ (s)", "mean S_ss (%)", "mean |ΔS_ss| (points)", "failed"
+    let _ = writeln!(
+        out,
+        "{:<22} {:>10} {:>15} {:>23} {:>7}",
+        "scheme", "Δ (s)", "mean S_ss* (%)", "mean |ΔS_ss|* (points)", "failed"
     );
     for r in &report.step_convergence {
-        println!(
-            "{:<22} {:>10.2e} {:>14.3} {:>22.4} {:>7}",
+        let _ = writeln!(
+            out,
+            "{:<22} {:>10.2e} {:>15.3} {:>23.4} {:>7}",
             r.scheme, r.dt, r.mean_severity_pct, r.mean_abs_difference_pct, r.failed
         );
+    }
+    out.push_str(
+        "* over the samples that completed at this Δ and in the reference; the failed ones are \
+         counted in the last column, not averaged\n",
+    );
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::input::CaseArgs;
+
+    #[test]
+    fn the_step_table_says_its_means_are_over_completed_samples() {
+        let report = VerifyReport {
+            status: "complete",
+            checks: Vec::new(),
+            step_convergence: vec![ConvergenceRow {
+                scheme: "modified-heun",
+                dt: 2e-3,
+                mean_severity_pct: 110.9,
+                mean_abs_difference_pct: 0.01,
+                failed: 3,
+            }],
+            finest_dt_s: FINEST_DT,
+            passed: true,
+        };
+        let args = VerifyArgs {
+            case: CaseArgs::default(),
+            seed: 1,
+            samples: 8,
+            duration: 50.0,
+            json: false,
+            out: None,
+            force: false,
+        };
+        let text = step_table(&report, &args);
+        assert!(text.contains("mean S_ss* (%)"), "{text}");
+        assert!(text.contains("* over the samples that completed"), "{text}");
     }
 }

@@ -2,7 +2,7 @@
 //! 3.23, 3.28, 3.29), the phase portrait (Fig 3.26), the bit–rock interaction graph (Fig 3.30)
 //! and the spectra of the bit speeds (Figs 3.21, 3.31).
 
-use super::{
+use super::style::{
     HEADROOM, PSD_DECADES, PSD_MAX_HZ, bit_speed_axis, from_zero, kilo, line, time_axis,
     torque_axis,
 };
@@ -71,8 +71,8 @@ impl<'a> History<'a> {
         self.column(|o| o.time)
     }
 
-    /// "WOB = 100 kN, Ω = 95.5 RPM, t = 210–250 s". "WOB" rather than "W̄ob": the bitmap
-    /// renderer sets a combining macron over the following letter.
+    /// "WOB = 100 kN, Ω = 95.5 RPM, t = 210–250 s": WOB is the mean weight on bit (the
+    /// dissertation's W with a bar, which fonts set over the wrong letter).
     fn title(&self, what: &str) -> String {
         let (t0, t1) = self.span();
         format!(
@@ -106,7 +106,8 @@ const MARGIN: f64 = 1.05;
 const MIN_RELATIVE_HALF_RANGE: f64 = 0.02;
 
 /// The data range with 5 % padding, widened to ±[`MIN_RELATIVE_HALF_RANGE`] of the mean when
-/// narrower.
+/// narrower; `None` (fit by the plot) for a signal that is 0 throughout, such as the depth of
+/// cut of model 2, whose bit is axially locked.
 fn at_least_relative(values: &[f64]) -> Option<(f64, f64)> {
     let finite = || values.iter().copied().filter(|v| v.is_finite());
     let count = finite().count();
@@ -119,7 +120,7 @@ fn at_least_relative(values: &[f64]) -> Option<(f64, f64)> {
     let mean = finite().sum::<f64>() / count as f64;
     let pad = 0.05 * (hi - lo);
     let floor = MIN_RELATIVE_HALF_RANGE * mean.abs();
-    if hi - lo + 2.0 * pad >= 2.0 * floor {
+    if hi > lo && hi - lo + 2.0 * pad >= 2.0 * floor {
         Some((lo - pad, hi + pad))
     } else if floor > 0.0 {
         Some((mean - floor, mean + floor))
@@ -136,9 +137,14 @@ fn bit_speed(h: &History<'_>) -> Figure {
             x_label: time_axis(),
             x_range: Some(h.span()),
             y_label: "Rotational speed (rad/s)".into(),
+            // The top dashed over the bit: where the bit turns at the top's speed (no
+            // stick-slip) both stay visible.
             series: vec![
                 line("bit", t.clone(), h.column(|o| o.bit_speed), 0),
-                line("top", t, h.column(|o| o.top_speed), 1),
+                Series {
+                    style: Style::Dashed,
+                    ..line("top", t, h.column(|o| o.top_speed), 1)
+                },
             ],
             y_range: Some(from_zero(
                 h.obs.iter().map(|o| o.bit_speed.max(o.top_speed)),
@@ -183,8 +189,16 @@ fn torques(h: &History<'_>) -> Figure {
             x_range: Some(h.span()),
             y_label: torque_axis(),
             series: vec![
-                line("top drive", t.clone(), h.column(|o| kilo(o.top_torque)), 1),
-                line("on bit (TOB)", t, h.column(|o| kilo(o.torque_on_bit)), 0),
+                line(
+                    "on bit (TOB)",
+                    t.clone(),
+                    h.column(|o| kilo(o.torque_on_bit)),
+                    0,
+                ),
+                Series {
+                    style: Style::Dashed,
+                    ..line("top drive", t, h.column(|o| kilo(o.top_torque)), 1)
+                },
             ],
             y_range: Some(from_zero(
                 h.obs
@@ -219,7 +233,8 @@ fn bit_panel(h: &History<'_>) -> Figure {
     );
     let tob = panel("TOB (kN m)", h.column(|o| kilo(o.torque_on_bit)), 2);
     let mut wob = panel("WOB (kN)", h.column(|o| kilo(o.weight_on_bit)), 4);
-    wob.hlines = vec![(kilo(h.weight_on_bit), "nominal".into())];
+    // Unlabelled (the caption names it): the WOB oscillates about it across the whole panel.
+    wob.hlines = vec![(kilo(h.weight_on_bit), String::new())];
     Figure {
         title: h.title("Bit dynamics"),
         panels: vec![speed, doc, tob, wob],
@@ -319,5 +334,38 @@ fn psd(h: &History<'_>) -> Figure {
         ],
         height: 800,
         ..Figure::default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_support::{assert_figures, temp_dir};
+    use drillstring::simulate::{Model, simulate, summarize};
+
+    #[test]
+    fn simulate_writes_every_figure() {
+        let case = Case::from_toml("[simulation]\nduration = 20\nwindow = 10\n").expect("case");
+        let sim = simulate(&Model::new(&case).expect("model"), &mut |_| {}).expect("simulation");
+        let summary = summarize(
+            &sim.observations,
+            case.operation.top_speed,
+            case.simulation.window,
+            case.simulation.stuck_speed,
+        );
+        let dir = temp_dir("sim-figures");
+        render_simulation_figures(&case, &sim.observations, &summary, &dir).expect("figures");
+        assert_figures(
+            &dir,
+            &[
+                ("bit_speed", "Time (s)"),
+                ("phase_portrait", "Twist"),
+                ("torques", "Torque (kN m)"),
+                ("bit_panel", "Depth of cut (mm/rev)"),
+                ("tob_vs_speed", "f_bit = 0"),
+                ("psd", "Frequency (Hz)"),
+            ],
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -9,14 +9,15 @@
 mod compare;
 mod html;
 mod model;
+mod record;
 
-use crate::commands::run::{RunRecord, StudyRecord};
+pub use record::{Loaded, RunRecord, StepRecord, StudyRecord, sample_note, severity_rows};
+
 use crate::table::atomic_write;
 use anyhow::{Context, Result};
 use drillstring::config::Case;
 use html::{Cell, escape, figure, inline_svg, section, table};
 use serde_json::Value;
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -45,118 +46,6 @@ pub const SECTION_IDS: [&str; 9] = {
     ids
 };
 
-/// A run's record and every study's summary.json, parsed.
-pub struct Loaded {
-    /// How the run was made.
-    pub record: RunRecord,
-    dir: PathBuf,
-    summaries: BTreeMap<String, Value>,
-}
-
-impl Loaded {
-    /// Reads `summary.json` of every study of `record` under `dir`.
-    pub fn load(dir: &Path, record: RunRecord) -> Result<Loaded> {
-        let mut summaries = BTreeMap::new();
-        for s in &record.studies {
-            let path = dir.join(&s.folder).join("summary.json");
-            let text = std::fs::read_to_string(&path)
-                .with_context(|| format!("cannot read {}", path.display()))?;
-            let value: Value = serde_json::from_str(&text)
-                .with_context(|| format!("{} is not valid JSON", path.display()))?;
-            summaries.insert(s.folder.clone(), value);
-        }
-        Ok(Loaded {
-            record,
-            dir: dir.to_path_buf(),
-            summaries,
-        })
-    }
-
-    /// The value at a JSON pointer (`/ou/samples`) of a study's summary.
-    fn get(&self, folder: &str, pointer: &str) -> Option<&Value> {
-        self.summaries.get(folder)?.pointer(pointer)
-    }
-
-    /// A number of a study's summary.
-    fn num(&self, folder: &str, pointer: &str) -> Option<f64> {
-        self.get(folder, pointer)?.as_f64()
-    }
-
-    /// The studies of one kind, in run order.
-    fn studies(&self, kind: &str) -> impl Iterator<Item = &StudyRecord> {
-        self.record.studies.iter().filter(move |s| s.kind == kind)
-    }
-
-    /// The folder of the reduced deterministic run, or the ensembles, at a W̄ob.
-    fn folder_at(&self, kind: &str, wob_kn: f64, model: Option<&str>) -> Option<&str> {
-        self.studies(kind)
-            .find(|s| s.weight_on_bit_kn == Some(wob_kn) && s.model.as_deref() == model)
-            .map(|s| s.folder.as_str())
-    }
-
-    /// Ω of the study, RPM, as the ensembles recorded it.
-    pub fn top_speed_rpm(&self) -> f64 {
-        self.studies("ensembles")
-            .find_map(|s| self.num(&s.folder, "/ou/top_speed_rpm"))
-            .unwrap_or(f64::NAN)
-    }
-}
-
-/// S_ss at one W̄ob: deterministic over the stochastic window, and mean ± std of OU and CP.
-pub struct SeverityRow {
-    /// W̄ob, kN.
-    pub weight_on_bit_kn: f64,
-    /// Deterministic S_ss, %.
-    pub deterministic: Option<f64>,
-    /// OU mean and standard deviation, %.
-    pub ou: Option<(f64, f64)>,
-    /// CP mean and standard deviation, %.
-    pub cp: Option<(f64, f64)>,
-}
-
-/// S_ss deterministic vs stochastic for every ensemble W̄ob.
-pub fn severity_rows(l: &Loaded) -> Vec<SeverityRow> {
-    l.studies("ensembles")
-        .map(|s| {
-            let f = s.folder.as_str();
-            let stat = |p: &str| {
-                Some((
-                    l.num(f, &format!("/{p}/stick_slip_severity_pct/mean"))?,
-                    l.num(f, &format!("/{p}/stick_slip_severity_pct/std"))?,
-                ))
-            };
-            SeverityRow {
-                weight_on_bit_kn: s.weight_on_bit_kn.unwrap_or(f64::NAN),
-                deterministic: l.num(f, "/ou/deterministic_stick_slip_severity_pct"),
-                ou: stat("ou"),
-                cp: stat("cp"),
-            }
-        })
-        .collect()
-}
-
-/// "N samples per ensemble (the dissertation used 1000; …)".
-pub fn sample_note(r: &RunRecord) -> String {
-    if r.samples >= r.dissertation_samples {
-        return format!(
-            "{} samples per ensemble, as in the dissertation ({}).",
-            r.samples, r.dissertation_samples
-        );
-    }
-    format!(
-        "{} samples per ensemble{} (the dissertation used {n}; use --samples {n} for the full \
-         study, ≈ {:.0} s on this machine).",
-        r.samples,
-        if r.quick {
-            ", shortened stochastic runs (--quick)"
-        } else {
-            ""
-        },
-        r.full_study_estimate_s,
-        n = r.dissertation_samples,
-    )
-}
-
 /// A figure of a study folder: stem, caption (with the dissertation's figure numbers) and the
 /// data files behind it.
 struct FigureSpec {
@@ -183,7 +72,10 @@ impl FigureSpec {
 fn figures(l: &Loaded, study: &StudyRecord, specs: &[FigureSpec]) -> Result<String> {
     let mut out = String::new();
     for spec in specs {
-        let svg_path = l.dir.join(&study.folder).join(format!("{}.svg", spec.stem));
+        let svg_path = l
+            .dir()
+            .join(&study.folder)
+            .join(format!("{}.svg", spec.stem));
         if !svg_path.is_file() {
             continue;
         }
@@ -205,6 +97,15 @@ fn figures(l: &Loaded, study: &StudyRecord, specs: &[FigureSpec]) -> Result<Stri
         ));
     }
     Ok(out)
+}
+
+/// "Fig 3.20" or "Figs 3.22, 3.10": the dissertation's figure numbers, singular or plural.
+fn figs(numbers: &str) -> String {
+    if numbers.contains([',', '–']) {
+        format!("Figs {numbers}")
+    } else {
+        format!("Fig {numbers}")
+    }
 }
 
 fn fmt(v: Option<f64>, digits: usize) -> String {
@@ -236,14 +137,14 @@ fn overview(l: &Loaded, case: &Case) -> String {
          study; <a href=\"run.json\">run.json</a> records how this report was made.</p>",
         case.operation.top_speed * 30.0 / std::f64::consts::PI
     );
-    let _ = write!(s, "<p class=\"note\">{}</p>", escape(&sample_note(r)));
+    let _ = write!(s, "<p class=\"note\">{}</p>", html::prose(&sample_note(r)));
     let rows: Vec<Vec<Cell>> = r
         .studies
         .iter()
         .map(|st| {
             vec![
                 Cell::Html(html::file_link(&format!("{}/summary.json", st.folder))),
-                Cell::Html(format!("<code>{}</code>", escape(&st.command))),
+                Cell::Html(html::command(&st.command)),
             ]
         })
         .collect();
@@ -290,7 +191,7 @@ fn modes_section(l: &Loaded) -> Result<String> {
         let _ = write!(
             s,
             "<p>Flexible modes of the constrained string (Table 3.2 numbering) and their damping \
-             ratios (Eq 3.41). Neutral point {} m above the bit at W̄ob = {} kN.</p>",
+             ratios (Eq 3.41). Neutral point {} m above the bit at WOB = {} kN.</p>",
             fmt(l.num(f, "/neutral_point_m"), 1),
             fmt(l.num(f, "/weight_on_bit_n").map(|w| w / 1e3), 1)
         );
@@ -350,7 +251,7 @@ fn deterministic_section(l: &Loaded) -> Result<String> {
         &[
             "run",
             "model",
-            "W̄ob (kN)",
+            "WOB (kN)",
             "S_ss (%)",
             "dominant frequency (Hz)",
             "ROP (m/h)",
@@ -365,11 +266,11 @@ fn deterministic_section(l: &Loaded) -> Result<String> {
     for st in l.studies("deterministic") {
         let wob = fmt(st.weight_on_bit_kn, 0);
         let model = st.model.clone().unwrap_or_default();
-        let _ = write!(s, "<h3>W̄ob = {wob} kN, {} model</h3>", escape(&model));
+        let _ = write!(s, "<h3>WOB = {wob} kN, {} model</h3>", escape(&model));
         let (bit, doc, fft) = if wob == "65" {
-            ("Figs 3.19", "Fig 3.20", "Fig 3.21")
+            (figs("3.19"), figs("3.20"), figs("3.21"))
         } else {
-            ("Figs 3.22, 3.10", "Figs 3.29", "Fig 3.31")
+            (figs("3.22, 3.10"), figs("3.29"), figs("3.31"))
         };
         let specs = if model == "reduced" {
             vec![
@@ -390,7 +291,10 @@ fn deterministic_section(l: &Loaded) -> Result<String> {
                 ),
                 FigureSpec::new(
                     "bit_panel",
-                    format!("Bit speed, depth of cut, torque and weight on bit ({doc})."),
+                    format!(
+                        "Bit speed, depth of cut, torque and weight on bit; dashed: the top \
+                         speed Ω and the nominal WOB ({doc})."
+                    ),
                     data,
                 ),
                 FigureSpec::new(
@@ -431,37 +335,55 @@ fn map_section(l: &Loaded) -> Result<String> {
             .and_then(Value::as_array)
             .cloned()
             .unwrap_or_default();
+        let onset_pct = fmt(l.num(f, "/onset_pct"), 0);
+        let severe_pct = fmt(l.num(f, "/severe_pct"), 0);
         let _ = write!(
             s,
             "<p>S_ss of one deterministic run (reduced model, steady-state window {} s) at each \
-             of {} W̄ob × {} Ω points; the contour marks S_ss = {} %, where the dissertation calls \
-             stick-slip severe (Fig 3.32).</p>",
+             of {} WOB × {} Ω points. Two levels: stick-slip <em>appears</em> where S_ss first \
+             reaches {onset_pct} % (the onset the dissertation places between 68 and 70 kN), \
+             and is <em>severe</em> from S_ss = {severe_pct} %, the map's contour (Fig 3.32). \
+             The table reads both from the map: the onset as the grid values it lies between, \
+             the severe level interpolated linearly between grid values, as the contour is \
+             drawn.</p>",
             fmt(l.num(f, "/window_s"), 0),
             wob,
             rpm.len(),
-            fmt(l.num(f, "/severe_pct"), 0)
         );
-        let onset = l
-            .get(f, "/onset_kn")
-            .and_then(Value::as_array)
-            .cloned()
-            .unwrap_or_default();
+        let array = |key: &str| {
+            l.get(f, key)
+                .and_then(Value::as_array)
+                .cloned()
+                .unwrap_or_default()
+        };
+        let (onset, severe) = (array("/onset_kn"), array("/severe_kn"));
         let rows: Vec<Vec<Cell>> = rpm
             .iter()
-            .zip(&onset)
-            .map(|(r, o)| {
-                let pair = o.as_array().map(|p| (p[0].as_f64(), p[1].as_f64()));
+            .enumerate()
+            .map(|(j, r)| {
+                let pair = onset
+                    .get(j)
+                    .and_then(Value::as_array)
+                    .map(|p| (p[0].as_f64(), p[1].as_f64()));
                 vec![
                     Cell::Num(fmt(r.as_f64(), 1)),
                     Cell::Text(match pair {
                         Some((Some(a), Some(b))) => format!("between {a} and {b} kN"),
                         _ => "not inside the grid".into(),
                     }),
+                    Cell::Text(match severe.get(j).and_then(Value::as_f64) {
+                        Some(w) => format!("{w:.1} kN"),
+                        None => "not inside the grid".into(),
+                    }),
                 ]
             })
             .collect();
         s.push_str(&table(
-            &["Ω (RPM)", "onset of severe stick-slip"],
+            &[
+                "Ω (RPM)",
+                &format!("stick-slip appears (S_ss first ≥ {onset_pct} %)"),
+                &format!("severe stick-slip (S_ss = {severe_pct} %, the contour)"),
+            ],
             &rows,
             &[],
         ));
@@ -470,7 +392,7 @@ fn map_section(l: &Loaded) -> Result<String> {
             st,
             &[FigureSpec::new(
                 "stability_map",
-                "Stability map: stick-slip severity over W̄ob and Ω (Fig 3.32a).",
+                "Stability map: stick-slip severity over WOB and Ω, with the contour of severe stick-slip (Fig 3.32a).",
                 &["map.parquet"],
             )],
         )?);
@@ -523,7 +445,7 @@ fn processes_section(l: &Loaded) -> Result<String> {
     }
     s.push_str(&table(
         &[
-            "W̄ob (kN)",
+            "WOB (kN)",
             "process",
             "parameters",
             "h",
@@ -534,16 +456,16 @@ fn processes_section(l: &Loaded) -> Result<String> {
         &rows,
         &[],
     ));
-    let data: &[&str] = &["envelopes.parquet"];
+    let both: &[&str] = &["envelopes.parquet", "realizations.parquet"];
     for st in l.studies("ensembles") {
-        let _ = write!(s, "<h3>W̄ob = {} kN</h3>", fmt(st.weight_on_bit_kn, 0));
+        let _ = write!(s, "<h3>WOB = {} kN</h3>", fmt(st.weight_on_bit_kn, 0));
         s.push_str(&figures(
             l,
             st,
             &[
-                FigureSpec::new("cutting_coefficient_ou", "Cutting coefficient A4 of the OU process: realizations, mean and ±3σ envelope (Fig 4.8).", data),
-                FigureSpec::new("cutting_coefficient_cp", "Cutting coefficient A4 of the coupled process: realizations, mean and ±3σ envelope (Fig 4.13).", data),
-                FigureSpec::new("cutting_coefficient_spectrogram_cp", "Spectrogram of A4 of the coupled process (Figs 4.14, 4.18).", data),
+                FigureSpec::new("cutting_coefficient_ou", "Cutting coefficient A4 of the OU process: three realizations, mean and ±3σ envelope (Fig 4.8).", both),
+                FigureSpec::new("cutting_coefficient_cp", "Cutting coefficient A4 of the coupled process: three realizations, mean and ±3σ envelope (Fig 4.13).", both),
+                FigureSpec::new("cutting_coefficient_spectrogram_cp", "Spectrogram of A4 of the first realization of the coupled process (Figs 4.14, 4.18).", &["realizations.parquet"]),
             ],
         )?);
     }
@@ -555,7 +477,7 @@ fn ensembles_section(l: &Loaded) -> Result<String> {
     let _ = write!(
         s,
         "<p class=\"note\">{}</p>",
-        escape(&sample_note(&l.record))
+        html::prose(&sample_note(&l.record))
     );
     let mut rows = Vec::new();
     for st in l.studies("ensembles") {
@@ -583,7 +505,7 @@ fn ensembles_section(l: &Loaded) -> Result<String> {
     }
     s.push_str(&table(
         &[
-            "W̄ob (kN)",
+            "WOB (kN)",
             "process",
             "samples",
             "failed",
@@ -600,8 +522,9 @@ fn ensembles_section(l: &Loaded) -> Result<String> {
     ));
     let env: &[&str] = &["envelopes.parquet"];
     let smp: &[&str] = &["samples.parquet"];
+    let one: &[&str] = &["realizations.parquet"];
     for st in l.studies("ensembles") {
-        let _ = write!(s, "<h3>W̄ob = {} kN</h3>", fmt(st.weight_on_bit_kn, 0));
+        let _ = write!(s, "<h3>WOB = {} kN</h3>", fmt(st.weight_on_bit_kn, 0));
         let mut specs = Vec::new();
         for (p, name, real, env_fig, tob, psd) in [
             ("ou", "OU", "4.20", "4.21, 4.22", "4.24", "4.25"),
@@ -609,17 +532,45 @@ fn ensembles_section(l: &Loaded) -> Result<String> {
         ] {
             specs.push(FigureSpec::new(
                 format!("realization_{p}"),
-                format!("One realization of the bit speed, {name} process (Fig {real})."),
+                format!(
+                    "One realization of the bit speed, {name} process ({}).",
+                    figs(real)
+                ),
+                one,
+            ));
+            specs.push(FigureSpec::new(
+                format!("bit_speed_envelope_{p}"),
+                format!(
+                    "95 % envelope of the bit speed against the deterministic response, {name} \
+                     process ({}).",
+                    figs(env_fig)
+                ),
                 env,
             ));
-            specs.push(FigureSpec::new(format!("bit_speed_envelope_{p}"), format!("95 % envelope of the bit speed against the deterministic response, {name} process (Figs {env_fig})."), env));
             specs.push(FigureSpec::new(
                 format!("axial_speed_envelope_{p}"),
                 format!("95 % envelope of the bit axial speed, {name} process."),
                 env,
             ));
-            specs.push(FigureSpec::new(format!("tob_vs_speed_envelope_{p}"), format!("Stochastic bit–rock interaction: torque on bit against bit speed, {name} process (Fig {tob})."), env));
-            specs.push(FigureSpec::new(format!("psd_envelope_{p}"), format!("Mean power spectral density of the bit speed with its envelope, {name} process (Fig {psd})."), env));
+            specs.push(FigureSpec::new(
+                format!("tob_vs_speed_envelope_{p}"),
+                format!(
+                    "Stochastic bit–rock interaction: torque on bit against bit speed, median \
+                     and 95 % band per speed bin over all samples, with 20 s of the first \
+                     sample, {name} process ({}).",
+                    figs(tob)
+                ),
+                &["torque_speed.parquet", "realizations.parquet"],
+            ));
+            specs.push(FigureSpec::new(
+                format!("psd_envelope_{p}"),
+                format!(
+                    "Mean power spectral density of the bit speed with its envelope, {name} \
+                     process ({}).",
+                    figs(psd)
+                ),
+                &["spectra.parquet"],
+            ));
         }
         specs.push(FigureSpec::new(
             "convergence",
@@ -637,14 +588,14 @@ fn ecdf_section(l: &Loaded) -> Result<String> {
          deterministic value (Fig 4.30).</p>",
     );
     for st in l.studies("ensembles") {
-        let _ = write!(s, "<h3>W̄ob = {} kN</h3>", fmt(st.weight_on_bit_kn, 0));
+        let _ = write!(s, "<h3>WOB = {} kN</h3>", fmt(st.weight_on_bit_kn, 0));
         s.push_str(&figures(
             l,
             st,
             &[FigureSpec::new(
                 "severity_ecdf",
                 format!(
-                    "ECDF of S_ss, OU and CP, W̄ob = {} kN (Fig 4.30).",
+                    "ECDF of S_ss, OU and CP, WOB = {} kN (Fig 4.30).",
                     fmt(st.weight_on_bit_kn, 0)
                 ),
                 &["samples.parquet"],
@@ -684,7 +635,7 @@ pub fn local_links(page: &str) -> Vec<String> {
     page.split("href=\"")
         .skip(1)
         .filter_map(|rest| rest.split('"').next())
-        .filter(|h| !h.starts_with('#') && !h.contains("://"))
+        .filter(|h| !h.starts_with('#') && !h.starts_with("data:") && !h.contains("://"))
         .map(|h| h.replace("&amp;", "&"))
         .collect()
 }

@@ -1,8 +1,8 @@
 //! The "Model and parameters" section: the resolved case (SI inside) shown in the units engineers
 //! read, so the table is the case that actually ran, whatever the case file said.
 
-use super::Loaded;
 use super::html::{Cell, escape, table};
+use super::record::Loaded;
 use drillstring::config::{BitRockSettings, Case, ProcessSettings};
 use std::fmt::Write as _;
 
@@ -62,7 +62,7 @@ pub fn parameters(case: &Case, l: &Loaded) -> String {
             "RPM",
         ),
         row(
-            "W̄ob of the studies",
+            "mean weight on bit WOB of the studies",
             "65, 100 (deterministic); 68, 100 (stochastic)".into(),
             "kN",
         ),
