@@ -14,6 +14,7 @@ pub mod bit_rock;
 pub mod config;
 pub mod ensemble;
 pub mod fe;
+pub mod identify;
 pub mod integrate;
 pub mod lanes;
 pub mod linalg;

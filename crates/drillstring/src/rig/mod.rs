@@ -156,6 +156,87 @@ impl CalibrationSettings {
     }
 }
 
+/// Which processes `drillstring identify` fits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ProcessSelection {
+    /// The Ornstein–Uhlenbeck process, Eq (4.9).
+    Ou,
+    /// The coupled process, Eq (4.17).
+    Cp,
+    /// Both, and the choice between them.
+    Both,
+}
+
+impl ProcessSelection {
+    /// Reads "ou", "cp" or "both" (`key` names the setting in errors).
+    pub fn from_name(key: &str, name: &str) -> Result<Self, ConfigError> {
+        match name {
+            "ou" => Ok(ProcessSelection::Ou),
+            "cp" => Ok(ProcessSelection::Cp),
+            "both" => Ok(ProcessSelection::Both),
+            _ => Err(name_error(key, name, &["ou", "cp", "both"])),
+        }
+    }
+}
+
+/// The name of the law of a rig model as `identify` spells it: "rig-1dof" (Eq A.11) or
+/// "rig-2dof" (Eqs A.5–A.8).
+pub fn law_name(kind: RigModelKind) -> &'static str {
+    match kind {
+        RigModelKind::OneDof => "rig-1dof",
+        RigModelKind::TwoDof => "rig-2dof",
+    }
+}
+
+/// Reads a law name for `identify` (`key` names the setting in errors). The drill-string laws
+/// are refused with the reason: their coefficients are those of the full-scale string, not of
+/// the rig whose signals are identified.
+pub fn law_from_name(key: &str, name: &str) -> Result<RigModelKind, ConfigError> {
+    match name {
+        "rig-1dof" => Ok(RigModelKind::OneDof),
+        "rig-2dof" => Ok(RigModelKind::TwoDof),
+        "tucker-wang" | "model-2" => Err(ConfigError::Range {
+            key: key.to_string(),
+            value: format!("\"{name}\""),
+            range: "is a law of the drill-string case, not of the rig whose signals are read; \
+                    must be \"rig-1dof\" (Y multiplies b0 of Eq A.11) or \"rig-2dof\" (Y \
+                    multiplies a4 of Eq A.5)"
+                .into(),
+        }),
+        _ => Err(name_error(key, name, &["rig-1dof", "rig-2dof"])),
+    }
+}
+
+/// Settings of `drillstring identify` (the rig case's `[identify]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct IdentifySettings {
+    /// The model whose law carries the random factor Y = (h + H)²: the 1-DOF law (Eq A.11, Y on
+    /// b0) or the 2-DOF law (Eqs A.5–A.8, Y on a4).
+    pub law: RigModelKind,
+    /// Which processes to fit.
+    pub processes: ProcessSelection,
+    /// Bit speed below which a sample is not observed, rad/s.
+    pub min_bit_speed: f64,
+    /// Spacing of the samples the likelihood sees, s; `None` chooses it from the data.
+    pub fit_interval: Option<f64>,
+    /// Parametric-bootstrap replications; 0 for none.
+    pub bootstrap: usize,
+    /// Seed of the bootstrap's synthetic records.
+    pub seed: u64,
+}
+
+/// Settings of the rig's stochastic ensemble (`drillstring rig --stochastic`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StochasticRigSettings {
+    /// Ensemble size.
+    pub samples: usize,
+    /// Seed: sample i depends only on (seed, i).
+    pub seed: u64,
+    /// Time step, s.
+    pub dt: f64,
+}
+
 /// A validated rig case.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RigCase {
@@ -176,6 +257,10 @@ pub struct RigCase {
     pub data: DataSettings,
     /// Calibration settings.
     pub calibration: CalibrationSettings,
+    /// Identification settings.
+    pub identify: IdentifySettings,
+    /// Stochastic-ensemble settings.
+    pub stochastic: StochasticRigSettings,
 }
 
 impl Default for RigCase {
@@ -203,6 +288,27 @@ struct RawRigCase {
     simulation: RawSimulation,
     data: RawData,
     calibration: RawCalibration,
+    identify: RawIdentify,
+    stochastic: RawStochastic,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawIdentify {
+    law: String,
+    process: String,
+    min_bit_speed: RawQuantity,
+    fit_interval: RawQuantity,
+    bootstrap: i64,
+    seed: i64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawStochastic {
+    samples: i64,
+    seed: i64,
+    dt: RawQuantity,
 }
 
 #[derive(Debug, Deserialize)]
@@ -627,6 +733,33 @@ fn resolve(raw: RawRigCase) -> Result<RigCase, ConfigError> {
         seed: integer("calibration.seed", c.seed, 0)?,
         bounds,
     };
+    let i = raw.identify;
+    let min_bit_speed = quantity("identify.min_bit_speed", &i.min_bit_speed, D::AngularSpeed)?;
+    if min_bit_speed < 0.0 {
+        return Err(ConfigError::Range {
+            key: "identify.min_bit_speed".into(),
+            value: format!("{min_bit_speed} rad/s"),
+            range: "must be ≥ 0 rad/s".into(),
+        });
+    }
+    let fit_interval = match &i.fit_interval {
+        RawQuantity::Text(t) if t.trim() == "auto" => None,
+        q => Some(positive("identify.fit_interval", q, D::Time)?),
+    };
+    let identify = IdentifySettings {
+        law: law_from_name("identify.law", &i.law)?,
+        processes: ProcessSelection::from_name("identify.process", &i.process)?,
+        min_bit_speed,
+        fit_interval,
+        bootstrap: integer("identify.bootstrap", i.bootstrap, 0)? as usize,
+        seed: integer("identify.seed", i.seed, 0)?,
+    };
+    let st = raw.stochastic;
+    let stochastic = StochasticRigSettings {
+        samples: integer("stochastic.samples", st.samples, 2)? as usize,
+        seed: integer("stochastic.seed", st.seed, 0)?,
+        dt: positive("stochastic.dt", &st.dt, D::Time)?,
+    };
     Ok(RigCase {
         model,
         structure,
@@ -636,6 +769,8 @@ fn resolve(raw: RawRigCase) -> Result<RigCase, ConfigError> {
         simulation,
         data,
         calibration,
+        identify,
+        stochastic,
     })
 }
 
@@ -1024,6 +1159,10 @@ mod tests {
         assert!(err("[data.bit_speed]\nunit = \"furlong\"").contains("data.bit_speed.unit"));
         assert!(err("[calibration.bounds]\na1 = [1.0, 0.5]").contains("calibration.bounds.a1"));
         assert!(err("[two_dof]\njack_amplitude = 1.5").contains("two_dof.jack_amplitude"));
+        assert!(err("[identify]\nlaw = \"model-2\"").contains("drill-string case"));
+        assert!(err("[identify]\nprocess = \"gbm\"").contains("identify.process"));
+        assert!(err("[identify]\nfit_interval = -1").contains("identify.fit_interval"));
+        assert!(err("[stochastic]\nsamples = 1").contains("stochastic.samples"));
         let c = RigCase::from_toml("[rig]\ntop_speed = \"measured\"").unwrap();
         assert!(c.resolve_top_speed(None).is_err());
         assert_eq!(c.resolve_top_speed(Some(8.7)).unwrap().top_speed, 8.7);

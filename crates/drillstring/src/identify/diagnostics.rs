@@ -1,0 +1,183 @@
+//! Whether a fitted process describes the record: its standardized innovations (white N(0, 1)
+//! if the model is right), their autocorrelation and Ljung–Box test, QQ data, and the observed
+//! spectrum of √Y against the fitted one.
+//!
+//! Everything is evaluated at the maximum of the likelihood (the rate before its bias
+//! correction), the model whose innovations the filter computes.
+
+use super::distributions::{chi_square_survival, normal_quantile};
+use super::estimate::{Fit, Likelihood};
+use super::observation::Observation;
+use crate::stats::{quantile_sorted, welch_psd};
+
+/// Lags of the innovations' autocorrelation and of the Ljung–Box statistic.
+pub const LAGS: usize = 20;
+/// Parameters of the innovations' ARMA(1,1) structure (the rate and the noise ratio), which the
+/// Ljung–Box degrees of freedom discount.
+const ARMA_PARAMETERS: usize = 2;
+/// Points of the QQ data.
+const QQ_POINTS: usize = 401;
+
+/// The Ljung–Box portmanteau test of the innovations.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct LjungBox {
+    /// Lags summed.
+    pub lags: usize,
+    /// Q = n(n + 2) Σ ρ̂ₖ²/(n − k).
+    pub statistic: f64,
+    /// Degrees of freedom: lags − 2.
+    pub dof: usize,
+    /// P(χ²_dof > Q): small values reject white innovations.
+    pub p_value: f64,
+}
+
+/// The diagnostics of one fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Diagnostics {
+    /// Times of the observed samples, s.
+    pub time: Vec<f64>,
+    /// The standardized innovations (v − μ̂u)/√(σ̂²F̃) at those samples.
+    pub innovations: Vec<f64>,
+    /// Their mean (0 if the model is right).
+    pub mean: f64,
+    /// Their variance (1 if the model is right).
+    pub variance: f64,
+    /// Their autocorrelation at lags 1 … [`LAGS`].
+    pub autocorrelation: Vec<f64>,
+    /// The Ljung–Box test over those lags.
+    pub ljung_box: LjungBox,
+    /// QQ data: (standard normal quantile, innovation quantile) at probabilities (i − ½)/m.
+    pub qq: Vec<(f64, f64)>,
+    /// Frequencies of the spectra, Hz.
+    pub frequency_hz: Vec<f64>,
+    /// Welch PSD of √Y − μ̂ on the fit grid (gaps interpolated linearly), 1/Hz.
+    pub observed_psd: Vec<f64>,
+    /// The fitted model's PSD on the same grid: AR(1) plus white noise,
+    /// 2Δ [σ²g/(1 − 2a cos 2πfΔ + a²) + s²ρ̄]; for the coupled process that of the OU process
+    /// it equals at the mean square bit speed.
+    pub fitted_psd: Vec<f64>,
+    /// The smoothed H (Rauch–Tung–Striebel) at every sample.
+    pub smoothed: Vec<f64>,
+    /// Its standard deviation.
+    pub smoothed_std: Vec<f64>,
+}
+
+/// The diagnostics of `fit` on `obs`.
+pub fn diagnose(obs: &Observation, fit: &Fit) -> Diagnostics {
+    let likelihood = Likelihood::new(obs, fit.process);
+    let mean = fit.mean.estimate;
+    let scale = fit.intensity.estimate.powi(2);
+    let mut time = Vec::with_capacity(fit.observed);
+    let mut innovations = Vec::with_capacity(fit.observed);
+    likelihood.pass(fit.coordinates, |k, i| {
+        time.push(obs.time[k]);
+        innovations.push((i.data - mean * i.ones) / (scale * i.variance).sqrt());
+    });
+    let n = innovations.len() as f64;
+    let m = innovations.iter().sum::<f64>() / n;
+    let variance = innovations.iter().map(|e| (e - m).powi(2)).sum::<f64>() / n;
+    let autocorrelation: Vec<f64> = (1..=LAGS)
+        .map(|lag| {
+            let c: f64 = innovations
+                .windows(lag + 1)
+                .map(|w| (w[0] - m) * (w[lag] - m))
+                .sum::<f64>()
+                / n;
+            c / variance
+        })
+        .collect();
+    let statistic = n
+        * (n + 2.0)
+        * autocorrelation
+            .iter()
+            .enumerate()
+            .map(|(k, r)| r * r / (n - (k + 1) as f64))
+            .sum::<f64>();
+    let dof = LAGS - ARMA_PARAMETERS;
+    let mut sorted = innovations.clone();
+    sorted.sort_by(f64::total_cmp);
+    let qq = (0..QQ_POINTS)
+        .map(|i| {
+            let p = (i as f64 + 0.5) / QQ_POINTS as f64;
+            (normal_quantile(p), quantile_sorted(&sorted, p))
+        })
+        .collect();
+    let (frequency_hz, observed_psd, fitted_psd) = spectra(obs, fit, &likelihood);
+    let (smoothed, variance_h) = likelihood.smoothed(fit);
+    Diagnostics {
+        time,
+        innovations,
+        mean: m,
+        variance,
+        autocorrelation,
+        ljung_box: LjungBox {
+            lags: LAGS,
+            statistic,
+            dof,
+            p_value: chi_square_survival(statistic, dof as f64),
+        },
+        qq,
+        frequency_hz,
+        observed_psd,
+        fitted_psd,
+        smoothed,
+        smoothed_std: variance_h.iter().map(|v| v.sqrt()).collect(),
+    }
+}
+
+/// Observed and fitted spectra of √Y − μ̂ on the fit grid.
+fn spectra(
+    obs: &Observation,
+    fit: &Fit,
+    likelihood: &Likelihood<'_>,
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let stride = obs.settings.stride;
+    let grid: Vec<usize> = (0..obs.time.len()).step_by(stride).collect();
+    let seen: Vec<usize> = grid.iter().copied().filter(|&k| obs.observed[k]).collect();
+    let value = |k: usize| obs.root_factor[k] - fit.mean.estimate;
+    // Linear interpolation over unobserved grid points, nearest value beyond the ends.
+    let mut series = Vec::with_capacity(grid.len());
+    let mut next = 0;
+    for &k in &grid {
+        while next < seen.len() && seen[next] < k {
+            next += 1;
+        }
+        let v = match (
+            next.checked_sub(1).map(|i| seen[i]),
+            seen.get(next).copied(),
+        ) {
+            (_, Some(b)) if b == k => value(k),
+            (Some(a), Some(b)) => {
+                let w = (k - a) as f64 / (b - a) as f64;
+                value(a) * (1.0 - w) + value(b) * w
+            }
+            (Some(a), None) => value(a),
+            (None, Some(b)) => value(b),
+            (None, None) => 0.0,
+        };
+        series.push(v);
+    }
+    let dt = obs.fit_interval();
+    let segment = ((series.len() / 4) & !1).max(16).min(series.len() & !1);
+    let psd = welch_psd(&series, 1.0 / dt, segment);
+    let rate = likelihood.rate(fit.coordinates[0]);
+    let (kappa, sigma2) = match fit.process {
+        super::ProcessKind::Ou => (rate, fit.intensity.estimate.powi(2)),
+        super::ProcessKind::Cp => {
+            let w2 = obs.mean_square_bit_speed();
+            (rate * w2, fit.intensity.estimate.powi(2) * w2)
+        }
+    };
+    let a = (-kappa * dt).exp();
+    let q = sigma2 * (1.0 - a * a) / (2.0 * kappa);
+    let noise = fit.noise.estimate.powi(2) * obs.mean_noise_weight();
+    let fitted = psd
+        .frequency_hz
+        .iter()
+        .map(|f| {
+            let c = (std::f64::consts::TAU * f * dt).cos();
+            2.0 * dt * (q / (1.0 - 2.0 * a * c + a * a) + noise)
+        })
+        .collect();
+    (psd.frequency_hz, psd.power, fitted)
+}
