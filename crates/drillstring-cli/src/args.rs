@@ -68,6 +68,12 @@ pub enum Command {
         after_help = "Examples:\n  drillstring rig --model 1dof --data data/lavi-rig-175/175_completo_1.mat --window 37:41 --out rig1\n  drillstring rig --model 2dof --data 175_completo_1.mat --calibrate --out rig2"
     )]
     Rig(crate::commands::rig::RigArgs),
+    /// Identify the stochastic rock process from measured signals: Y(t) through a rig law, the
+    /// OU and coupled processes by exact likelihood, intervals, diagnostics, model choice.
+    #[command(
+        after_help = "Examples:\n  drillstring identify --data data/lavi-rig-175/175_completo_1.mat --window 37:41 --out id175\n  drillstring identify --data run.csv --law rig-1dof --process ou --bootstrap 0 --json\n  drillstring identify --data 175_completo_1.mat --calibrate --out id175-calibrated"
+    )]
+    Identify(crate::commands::identify::IdentifyArgs),
     /// Stability map: stick-slip severity over a W̄ob × Ω grid (Figs 3.32/3.33); with
     /// --samples an ensemble at every point (Fig 4.31). Rerun into the same --out to resume.
     #[command(

@@ -2,6 +2,7 @@
 
 mod config;
 pub mod grid_runner;
+pub mod identify;
 pub mod map;
 pub mod mc;
 pub(crate) mod modes;
@@ -24,6 +25,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Mc(args) => mc::run(&args),
         Command::Verify(args) => verify::run(&args),
         Command::Rig(args) => rig::run(&args),
+        Command::Identify(args) => identify::run(&args),
         Command::Map(args) => map::run(&args),
         Command::Sweep(args) => sweep::run(&args),
     }

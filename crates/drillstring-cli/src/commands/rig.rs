@@ -2,15 +2,21 @@
 //! compare with a measured window (Figs A.7–A.13), optionally calibrate.
 
 use crate::args::BadInput;
+use crate::commands::identify::read_identified;
 use crate::measured;
 use crate::output::{ensure_dir, write_json};
-use crate::plot::{Figure, Panel, Series, Style, render};
+use crate::plot::{Band, Figure, Panel, Series, Style, render};
 use crate::progress;
 use crate::table::Table;
 use anyhow::{Context, Result};
+use drillstring::identify::ProcessKind;
 use drillstring::rig::calibrate::{Calibration, calibrate, simulated_summary, with_parameters};
+use drillstring::rig::stochastic::{
+    Comparison, PSD_MAX_HZ, StochasticOneDof, compare, ensemble, window_summary,
+};
 use drillstring::rig::{
-    RigCase, RigModelKind, RigSignals, RigStructure, SignalSummary, parse_window, summarize,
+    RigCase, RigModelKind, RigSignals, RigStructure, SignalSummary, law_name, parse_window,
+    summarize,
 };
 use drillstring::stats::welch_psd;
 use std::path::{Path, PathBuf};
@@ -37,6 +43,10 @@ pub struct RigArgs {
     /// Write summary.json, signals.csv, signals.parquet and plots here.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Validate identified processes: ensembles of the 1-DOF rig with the processes of an
+    /// identify.json (`drillstring identify --out`) against the measured window.
+    #[arg(long, value_name = "FILE.json")]
+    pub stochastic: Option<PathBuf>,
 }
 
 /// A simulated window with its summary.
@@ -80,6 +90,20 @@ struct RigReport {
     simulated: Simulated,
     calibrated: Option<Simulated>,
     calibration: Option<CalibrationReport>,
+    stochastic: Option<StochasticReport>,
+}
+
+/// The measurement against ensembles of the 1-DOF rig with identified processes.
+#[derive(Debug, serde::Serialize)]
+struct StochasticReport {
+    identified: String,
+    model: &'static str,
+    law: Vec<(&'static str, f64)>,
+    samples: usize,
+    seed: u64,
+    dt_s: f64,
+    scheme: &'static str,
+    processes: Vec<(ProcessKind, Comparison)>,
 }
 
 fn set(table: &mut toml::Table, section: &str, key: &str, value: toml::Value) {
@@ -177,6 +201,11 @@ pub fn run(args: &RigArgs) -> Result<()> {
         calibration = Some(report(&fit, wall));
     }
 
+    let stochastic = match &args.stochastic {
+        Some(file) => Some(validate(&case, structure, measured.as_ref(), file)?),
+        None => None,
+    };
+
     let report = RigReport {
         status: "complete",
         model: case.model,
@@ -189,6 +218,7 @@ pub fn run(args: &RigArgs) -> Result<()> {
         simulated: sim,
         calibrated,
         calibration,
+        stochastic,
     };
     print_report(&report);
     if let Some(dir) = &args.out {
@@ -196,6 +226,85 @@ pub fn run(args: &RigArgs) -> Result<()> {
         println!("results written to {}", dir.display());
     }
     Ok(())
+}
+
+/// Ensembles of the 1-DOF rig (Eq A.1 with A.11) with each process of the identify.json
+/// `file`, b0 scaled by (μ + H)², the law's coefficients those Y was observed through, compared
+/// with the measured window.
+fn validate(
+    case: &RigCase,
+    structure: RigStructure,
+    measured: Option<&RigSignals>,
+    file: &Path,
+) -> Result<StochasticReport> {
+    let measured = measured.ok_or_else(|| {
+        BadInput("--stochastic needs measured data (--data FILE or data.file)".into())
+    })?;
+    let identified = read_identified(file)?;
+    let one_dof = law_name(RigModelKind::OneDof);
+    if identified.law.0 != one_dof {
+        return Err(BadInput(format!(
+            "--stochastic {}: identified through law {}, but the ensemble is the 1-DOF rig, whose \
+             law {one_dof} carries the factor on b0 (identify with --law {one_dof})",
+            file.display(),
+            identified.law.0
+        ))
+        .into());
+    }
+    let mut law = case.one_dof;
+    for (name, value) in &identified.law.1 {
+        let slot = match name.as_str() {
+            "b0" => &mut law.b0,
+            "b1" => &mut law.b1,
+            "b2" => &mut law.b2,
+            "b3" => &mut law.b3,
+            _ => continue,
+        };
+        *slot = *value;
+    }
+    let target = window_summary(measured);
+    let settings = case.stochastic;
+    let mut processes = Vec::new();
+    for (kind, rate, intensity, mean) in identified.processes {
+        let process = kind.process(rate, intensity).map_err(|e| {
+            BadInput(format!(
+                "--stochastic {}: the identified {} process cannot be simulated: {e}",
+                file.display(),
+                kind.name()
+            ))
+        })?;
+        let model = StochasticOneDof {
+            structure,
+            law,
+            process: process.as_ref(),
+            mean,
+        };
+        let samples = ensemble(
+            &model,
+            &case.simulation,
+            case.data.window,
+            case.data.lowpass_cutoff_hz,
+            settings.dt,
+            settings.samples,
+            settings.seed,
+        );
+        processes.push((kind, compare(&target, &samples)));
+    }
+    Ok(StochasticReport {
+        identified: file.display().to_string(),
+        model: "1dof",
+        law: vec![
+            ("b0", law.b0),
+            ("b1", law.b1),
+            ("b2", law.b2),
+            ("b3", law.b3),
+        ],
+        samples: settings.samples,
+        seed: settings.seed,
+        dt_s: settings.dt,
+        scheme: "RK4 with the factor held over each step; H by its exact transition (Itô)",
+        processes,
+    })
 }
 
 fn report(fit: &Calibration, wall: f64) -> CalibrationReport {
@@ -268,6 +377,36 @@ fn print_report(r: &RigReport) {
         );
         for (name, v) in &c.parameters {
             println!("  {name:<16} {v:.6e}");
+        }
+    }
+    if let Some(st) = &r.stochastic {
+        println!(
+            "stochastic validation: {} samples of the 1-DOF rig per process identified in {}",
+            st.samples, st.identified
+        );
+        println!(
+            "{:<8} {:<28} {:>10} {:>10} {:>23}  inside",
+            "process", "quantity", "measured", "ens. mean", "ensemble 95 % band"
+        );
+        for (kind, c) in &st.processes {
+            for b in &c.quantities {
+                println!(
+                    "{:<8} {:<28} {:>10.4} {:>10.4} [{:>10.4}, {:>10.4}]  {}",
+                    kind.name(),
+                    format!("{} ({})", b.quantity, b.unit),
+                    b.measured,
+                    b.mean,
+                    b.q025,
+                    b.q975,
+                    if b.inside { "yes" } else { "NO" }
+                );
+            }
+            println!(
+                "{:<8} TOB PSD up to {PSD_MAX_HZ} Hz: the measurement lies inside the 95 % band at \
+                 {:.0} % of the frequencies",
+                kind.name(),
+                100.0 * c.psd_inside_fraction
+            );
         }
     }
 }
@@ -412,7 +551,113 @@ fn write_outputs(dir: &Path, r: &RigReport, measured: Option<&RigSignals>) -> Re
         ..Figure::default()
     };
     render(&psd, dir, "psd")?;
+    if let Some(st) = &r.stochastic {
+        write_stochastic(dir, st)?;
+    }
     write_json(&summary_path, r)
+}
+
+/// `stochastic.csv` (the bands of the quantities), `stochastic_psd.parquet` and the TOB PSD
+/// figure, one panel per process.
+fn write_stochastic(dir: &Path, st: &StochasticReport) -> Result<()> {
+    let rows: Vec<(&ProcessKind, &drillstring::rig::stochastic::Band)> = st
+        .processes
+        .iter()
+        .flat_map(|(k, c)| c.quantities.iter().map(move |b| (k, b)))
+        .collect();
+    Table::new()
+        .str("process", rows.iter().map(|(k, _)| k.name()))?
+        .str("quantity", rows.iter().map(|(_, b)| b.quantity))?
+        .str("unit", rows.iter().map(|(_, b)| b.unit))?
+        .f64(
+            "measured",
+            rows.iter().map(|(_, b)| b.measured).collect::<Vec<_>>(),
+        )?
+        .f64(
+            "ensemble_mean",
+            rows.iter().map(|(_, b)| b.mean).collect::<Vec<_>>(),
+        )?
+        .f64(
+            "ensemble_q025",
+            rows.iter().map(|(_, b)| b.q025).collect::<Vec<_>>(),
+        )?
+        .f64(
+            "ensemble_q975",
+            rows.iter().map(|(_, b)| b.q975).collect::<Vec<_>>(),
+        )?
+        .bool(
+            "inside",
+            rows.iter().map(|(_, b)| b.inside).collect::<Vec<_>>(),
+        )?
+        .write_csv(&dir.join("stochastic.csv"))?;
+    let mut psd = Table::new();
+    for (kind, c) in &st.processes {
+        let p = kind.name();
+        psd = psd
+            .f64(format!("{p}_frequency_hz"), c.frequency_hz.clone())?
+            .f64(format!("{p}_measured"), c.measured_psd.clone())?
+            .f64(format!("{p}_median"), c.median_psd.clone())?
+            .f64(format!("{p}_q025"), c.q025_psd.clone())?
+            .f64(format!("{p}_q975"), c.q975_psd.clone())?;
+    }
+    psd.write_parquet(&dir.join("stochastic_psd.parquet"))?;
+    let panels = st
+        .processes
+        .iter()
+        .enumerate()
+        .map(|(i, (kind, c))| {
+            let skip = |v: &[f64]| v[1..].to_vec();
+            let f = skip(&c.frequency_hz);
+            Panel {
+                x_label: "Frequency (Hz)".into(),
+                y_label: "PSD of TOB ((N m)²/Hz)".into(),
+                bands: vec![Band {
+                    name: format!(
+                        "{} ensemble, {} samples: 95 % band",
+                        kind.name().to_uppercase(),
+                        c.samples
+                    ),
+                    x: f.clone(),
+                    lower: skip(&c.q025_psd),
+                    upper: skip(&c.q975_psd),
+                    color: Some(i),
+                }],
+                series: vec![
+                    series(
+                        &format!("{} ensemble median", kind.name().to_uppercase()),
+                        &f,
+                        &skip(&c.median_psd),
+                        Style::Dashed,
+                        i,
+                    ),
+                    series("measured", &f, &skip(&c.measured_psd), Style::Line, 6),
+                ],
+                log_y: true,
+                y_range: psd_range(c),
+                ..Panel::default()
+            }
+        })
+        .collect();
+    let figure = Figure {
+        panels,
+        height: 450 * st.processes.len() as u32 + 150,
+        ..Figure::default()
+    };
+    render(&figure, dir, "stochastic_tob_psd")?;
+    Ok(())
+}
+
+/// Seven decades below the highest of the measured PSD and the band, with headroom for the
+/// legend.
+fn psd_range(c: &Comparison) -> Option<(f64, f64)> {
+    let peak = c
+        .measured_psd
+        .iter()
+        .chain(&c.q975_psd)
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(0.0_f64, f64::max);
+    (peak > 0.0).then_some((peak * 1e-7, peak * 30.0))
 }
 
 /// Loops have different x data per panel: render each panel as its own figure.

@@ -5,11 +5,13 @@
 //! per-speed-bin quantiles of TOB of the ensemble's bit–rock interaction graph.
 
 mod ensemble;
+mod identify;
 mod modes;
 mod simulation;
 mod study;
 
 pub use ensemble::render_ensemble_figures;
+pub use identify::{FittedProcess, IdentifyFigures, render_identify_figures};
 pub use modes::{ModalResults, render_modal_figures};
 pub use simulation::render_simulation_figures;
 pub use study::{MapData, SweepData, render_map_figures, render_sweep_figures};

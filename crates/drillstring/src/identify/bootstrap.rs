@@ -15,8 +15,12 @@
 //!
 //! with θ₀ the value the records were simulated with, θ̂ and se the original estimate and
 //! standard error, and q the R-7 quantiles (Efron & Tibshirani, *An Introduction to the
-//! Bootstrap*, 1993, §12.5). Records whose fit has no finite standard error are counted and left
-//! out.
+//! Bootstrap*, 1993, §12.5). Because t* compares each refitted value with the simulated one,
+//! the interval carries the estimator's remaining bias and skew with it. The intensity and the
+//! noise are studentized on their logarithm (se(ln θ) = se/θ), so that their intervals stay
+//! positive; the bias-corrected rate, which may be ≤ 0, and μ as they are (the rate's bias of
+//! about 4/T does not depend on the rate, its logarithm's does). Records whose fit ends on a
+//! bound of the search or has no finite standard error are counted and left out.
 
 use super::estimate::{Fit, PARAMETERS, fit_from};
 use super::observation::Observation;
@@ -52,7 +56,10 @@ pub struct Bootstrap {
     pub parameters: [Distribution; PARAMETERS],
 }
 
-/// The parameters of `fit` in the order of [`Bootstrap::parameters`]: (estimate, std error).
+/// Whether a parameter is studentized on its logarithm (module docs).
+const LOGARITHMIC: [bool; PARAMETERS] = [false, true, false, true];
+
+/// Per parameter of `fit`, in the order of [`Bootstrap::parameters`]: (estimate, std error).
 fn values(fit: &Fit) -> [(f64, f64); PARAMETERS] {
     [fit.rate, fit.intensity, fit.mean, fit.noise].map(|e| (e.estimate, e.std_error))
 }
@@ -68,9 +75,9 @@ pub fn bootstrap(obs: &Observation, fit: &Fit, replications: usize, seed: u64) -
             let record = obs.with_root_factor(model_record(obs, &generating, seed, b));
             let refit = fit_from(&record, fit.process, fit.coordinates);
             let v = values(&refit);
-            v.iter()
-                .all(|(e, s)| e.is_finite() && *s > 0.0)
-                .then_some(v)
+            let usable =
+                refit.at_bound.is_none() && v.iter().all(|(e, s)| e.is_finite() && *s > 0.0);
+            usable.then_some(v)
         })
         .collect();
     let kept: Vec<[(f64, f64); PARAMETERS]> = refits.iter().flatten().copied().collect();
@@ -81,20 +88,31 @@ pub fn bootstrap(obs: &Observation, fit: &Fit, replications: usize, seed: u64) -
         let n = estimates.len() as f64;
         let mean = estimates.iter().sum::<f64>() / n;
         let std = (estimates.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-        let t: Vec<f64> = kept
-            .iter()
-            .map(|v| (v[i].0 - truth[i].0) / v[i].1)
-            .collect();
-        let (estimate, se) = original[i];
+        let simulated = truth[i].0;
+        let (centre, se) = original[i];
+        let ci95 = if LOGARITHMIC[i] {
+            let t: Vec<f64> = kept
+                .iter()
+                .map(|v| (v[i].0 / simulated).ln() / (v[i].1 / v[i].0))
+                .collect();
+            let s = se / centre;
+            (
+                centre * (-quantile(&t, 0.975) * s).exp(),
+                centre * (-quantile(&t, 0.025) * s).exp(),
+            )
+        } else {
+            let t: Vec<f64> = kept.iter().map(|v| (v[i].0 - simulated) / v[i].1).collect();
+            (
+                centre - quantile(&t, 0.975) * se,
+                centre - quantile(&t, 0.025) * se,
+            )
+        };
         Distribution {
-            simulated_with: truth[i].0,
+            simulated_with: simulated,
             mean,
             std,
-            bias: mean - truth[i].0,
-            ci95: (
-                estimate - quantile(&t, 0.975) * se,
-                estimate - quantile(&t, 0.025) * se,
-            ),
+            bias: mean - simulated,
+            ci95,
         }
     });
     Bootstrap {

@@ -69,3 +69,34 @@ pub fn choose(fits: &[Fit]) -> Option<ModelChoice> {
         preferred_bic,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::recovery_tests::{record, stick_slip};
+    use super::*;
+    use crate::identify::fit;
+    use crate::process::{CoupledProcess, OrnsteinUhlenbeck, Process};
+
+    /// On a bit speed in stick-slip the two processes differ (the coupled one freezes when the
+    /// bit sticks and races when it slips): the criteria pick the one that made the record.
+    #[test]
+    fn the_process_that_made_the_record_is_preferred() {
+        let base = stick_slip(40.0);
+        let ou = OrnsteinUhlenbeck::new(1.0, 0.05).unwrap();
+        let cp = CoupledProcess::new(0.01, 0.005).unwrap();
+        let made: [(&dyn Process, ProcessKind); 2] =
+            [(&ou, ProcessKind::Ou), (&cp, ProcessKind::Cp)];
+        for (process, kind) in made {
+            let obs = record(&base, process, 5);
+            let fits = [fit(&obs, ProcessKind::Ou), fit(&obs, ProcessKind::Cp)];
+            let c = choose(&fits).unwrap();
+            assert_eq!((c.preferred_aic, c.preferred_bic), (kind, kind), "{c:?}");
+            let other = c.criteria.iter().find(|k| k.process != kind).unwrap();
+            assert!(
+                other.delta_aic > 10.0 && other.akaike_weight < 0.01,
+                "{c:?}"
+            );
+            assert_eq!(other.delta_aic, other.delta_bic);
+        }
+    }
+}

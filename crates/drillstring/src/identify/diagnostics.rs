@@ -158,7 +158,8 @@ fn spectra(
         series.push(v);
     }
     let dt = obs.fit_interval();
-    let segment = ((series.len() / 4) & !1).max(16).min(series.len() & !1);
+    // Half the record per segment (three with the 50 % overlap): resolution 2/T.
+    let segment = ((series.len() / 2) & !1).max(16).min(series.len() & !1);
     let psd = welch_psd(&series, 1.0 / dt, segment);
     let rate = likelihood.rate(fit.coordinates[0]);
     let (kappa, sigma2) = match fit.process {
@@ -180,4 +181,59 @@ fn spectra(
         })
         .collect();
     (psd.frequency_hz, psd.power, fitted)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::recovery_tests::{constant_speed, record, record_every};
+    use super::*;
+    use crate::identify::{ProcessKind, fit};
+    use crate::process::OrnsteinUhlenbeck;
+
+    #[test]
+    fn a_right_model_has_white_gaussian_innovations_and_its_spectrum() {
+        let ou = OrnsteinUhlenbeck::new(20.0, 0.3).unwrap();
+        let obs = record(&constant_speed(40.0), &ou, 3);
+        let d = diagnose(&obs, &fit(&obs, ProcessKind::Ou));
+        assert!(
+            d.mean.abs() < 0.03 && (d.variance - 1.0).abs() < 0.03,
+            "{d:?}"
+        );
+        assert!(d.ljung_box.p_value > 0.01, "{:?}", d.ljung_box);
+        assert!(d.autocorrelation.iter().all(|r| r.abs() < 0.03));
+        for &(z, q) in &d.qq[20..381] {
+            assert!((z - q).abs() < 0.1, "QQ at {z}: {q}");
+        }
+        // Observed over fitted PSD: a χ² scatter around 1, between 0.5 and 100 Hz.
+        let mut ratios: Vec<f64> = d
+            .frequency_hz
+            .iter()
+            .zip(d.observed_psd.iter().zip(&d.fitted_psd))
+            .filter(|(f, _)| (0.5..100.0).contains(*f))
+            .map(|(_, (o, m))| o / m)
+            .collect();
+        ratios.sort_by(f64::total_cmp);
+        let median = ratios[ratios.len() / 2];
+        assert!(
+            (median - 1.0).abs() < 0.15,
+            "median observed/fitted {median}"
+        );
+    }
+
+    #[test]
+    fn a_periodic_misfit_is_rejected_on_a_grid_that_spans_it() {
+        // At a fit interval of 50 ms the 20 lags span one second, several periods of 2.7 Hz.
+        let ou = OrnsteinUhlenbeck::new(20.0, 0.3).unwrap();
+        let right = record_every(&constant_speed(40.0), &ou, 3, 50);
+        let d = diagnose(&right, &fit(&right, ProcessKind::Ou));
+        assert!(d.ljung_box.p_value > 0.01, "{:?}", d.ljung_box);
+        // A 2.7 Hz error in √Y of 3 % (the size of H), as a law that misses the stick-slip
+        // cycle leaves.
+        let mut wrong = right.clone();
+        for (z, t) in wrong.root_factor.iter_mut().zip(&wrong.time) {
+            *z += 0.03 * (std::f64::consts::TAU * 2.7 * t).sin();
+        }
+        let d = diagnose(&wrong, &fit(&wrong, ProcessKind::Ou));
+        assert!(d.ljung_box.p_value < 1e-6, "{:?}", d.ljung_box);
+    }
 }

@@ -105,7 +105,8 @@ pub struct Fit {
     pub rate: Estimate,
     /// The maximum-likelihood value of the rate, before the bias correction.
     pub rate_mle: f64,
-    /// The first-order bias subtracted from it.
+    /// The first-order bias subtracted from it (NaN where the correction does not apply,
+    /// [`rate_bias`]; then the rate is the maximum-likelihood value).
     pub rate_bias: f64,
     /// b₂ (1/√s) or ν₂ (s/rad).
     pub intensity: Estimate,
@@ -558,7 +559,7 @@ fn finish(
     let bias = rate_bias(likelihood.obs, kind, rate);
     Fit {
         process: kind,
-        rate: Estimate::real(rate - bias, se(0)),
+        rate: Estimate::real(if bias.is_finite() { rate - bias } else { rate }, se(0)),
         rate_mle: rate,
         rate_bias: bias,
         intensity: Estimate::positive(intensity, se(1)),
@@ -590,15 +591,26 @@ pub fn rate_bias_time(obs: &Observation, kind: ProcessKind) -> f64 {
 
 /// The first-order bias of the maximum-likelihood rate `rate` (b₁ or ν₁) on `obs` (module
 /// docs): [(1 + 3φ)/φ + (1 − φ²)/(2φ²)]/T with T from [`rate_bias_time`] and φ the root per
-/// fit interval.
+/// fit interval. NaN — no correction — where the expansion does not hold: it needs the AR(1)
+/// root's sampling variance (1 − φ²)/n, n = T/Δ, to be small against φ², and at
+/// (1 − φ²)/(nφ²) > 0.1 (a process that decorrelates within a few fit intervals, e.g. φ < 0.3
+/// for 80 samples) its 1/φ terms would make the correction larger than the rate.
 pub fn rate_bias(obs: &Observation, kind: ProcessKind, rate: f64) -> f64 {
     let scale = match kind {
         ProcessKind::Ou => 1.0,
         ProcessKind::Cp => obs.mean_square_bit_speed(),
     };
-    let phi = (-rate * scale * obs.fit_interval()).exp();
+    let dt = obs.fit_interval();
+    let phi = (-rate * scale * dt).exp();
+    let samples = obs.duration() / dt;
+    if (1.0 - phi * phi) / (samples * phi * phi) > MAX_ROOT_SPREAD {
+        return f64::NAN;
+    }
     ((1.0 + 3.0 * phi) / phi + (1.0 - phi * phi) / (2.0 * phi * phi)) / rate_bias_time(obs, kind)
 }
+
+/// Largest relative sampling variance of the AR(1) root for which the bias correction holds.
+const MAX_ROOT_SPREAD: f64 = 0.1;
 
 /// The profile log-likelihood of the rate parameter: for each rate in `rates`, ln L maximized
 /// over the noise ratio, the mean and the intensity ([`Likelihood::conditional`]).
@@ -655,4 +667,37 @@ fn minimize_1d(f: &dyn Fn(f64) -> f64, a: f64, b: f64) -> f64 {
         .and_then(|r| r.state().get_best_param().copied());
     best.filter(|v| v.is_finite())
         .unwrap_or_else(|| if f(a) < f(b) { a } else { b })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::recovery_tests::{constant_speed, record};
+    use super::*;
+    use crate::process::OrnsteinUhlenbeck;
+
+    #[test]
+    fn the_bias_correction_is_4_over_t_on_a_fine_grid_and_absent_where_it_fails() {
+        let ou = OrnsteinUhlenbeck::new(1.0, 0.05).unwrap();
+        let obs = record(&constant_speed(4.0), &ou, 1);
+        // κΔ = 10⁻³: within 0.2 % of 4/T.
+        let b = rate_bias(&obs, ProcessKind::Ou, 1.0);
+        assert!((b / (4.0 / obs.duration()) - 1.0).abs() < 2e-3, "{b}");
+        // κ = 8000 s⁻¹ decorrelates within a sample: φ = e⁻⁸, the expansion fails.
+        assert!(rate_bias(&obs, ProcessKind::Ou, 8000.0).is_nan());
+    }
+
+    #[test]
+    fn the_information_matches_the_spread_of_the_profile() {
+        // Near the maximum the profile deviance is quadratic with curvature 1/se² of the rate.
+        let ou = OrnsteinUhlenbeck::new(20.0, 0.3).unwrap();
+        let obs = record(&constant_speed(40.0), &ou, 2);
+        let f = fit(&obs, ProcessKind::Ou);
+        let (mle, se) = (f.rate_mle, f.rate.std_error);
+        let profile = rate_profile(&obs, ProcessKind::Ou, &[mle - se, mle, mle + se]);
+        let drop = 0.5 * ((profile[1] - profile[0]) + (profile[1] - profile[2]));
+        assert!(
+            (drop - 0.5).abs() < 0.05,
+            "ln L falls by {drop} one standard error away"
+        );
+    }
 }

@@ -104,8 +104,8 @@ impl IdentificationLaw {
             ),
             IdentificationLaw::TwoDof { law, .. } => format!(
                 "its cutting term (a4/n_b) Z² U̇/θ̇ (Eq A.5) is zero on every sample: the rate of \
-                 penetration U̇ that Eq (A.6) gives for the measured WOB is zero (the WOB stays \
-                 below about a1/a2 = {:.1} N)",
+                 penetration U̇ = Z²(a2 𝒲ob − a1) + a3 θ̇ Z that Eq (A.6) gives for the measured \
+                 WOB is zero (the WOB stays below (a1 − a3 θ̇/Z)/a2, at most a1/a2 = {:.1} N)",
                 law.a1 / law.a2
             ),
         }

@@ -115,15 +115,15 @@ pub enum IdentifyError {
     },
     /// A fit interval shorter than the data's sampling interval or longer than the window.
     #[error(
-        "fit interval {interval} s must lie between the sampling interval {sampling} s and a \
-         tenth of the window ({window} s)"
+        "fit interval {interval:.4e} s must lie between the sampling interval {sampling:.4e} s \
+         and a tenth of the window ({window:.4e} s)"
     )]
     FitInterval {
         /// The requested interval, s.
         interval: f64,
         /// The data's sampling interval, s.
         sampling: f64,
-        /// The window's length, s.
+        /// A tenth of the window's length, s.
         window: f64,
     },
 }

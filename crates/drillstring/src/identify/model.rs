@@ -96,7 +96,11 @@ impl ProcessKind {
     }
 
     /// The process with these parameters, validated by Eq (4.15) or Eq (4.25).
-    pub fn process(self, rate: f64, intensity: f64) -> Result<Box<dyn Process>, ProcessError> {
+    pub fn process(
+        self,
+        rate: f64,
+        intensity: f64,
+    ) -> Result<Box<dyn Process + Send + Sync>, ProcessError> {
         Ok(match self {
             ProcessKind::Ou => Box::new(OrnsteinUhlenbeck::new(rate, intensity)?),
             ProcessKind::Cp => Box::new(CoupledProcess::new(rate, intensity)?),

@@ -1,6 +1,10 @@
 //! The random factor Y(t) observed from measured signals: Y_k = (TOB_k − R_k)/C_k with the law's
 //! split of [`IdentificationLaw::split`] at the measured bit speed and WOB, and which samples the
 //! likelihood sees.
+//!
+//! The signals should not be low-passed first: C and R are nonlinear in the bit speed, so
+//! filtering TOB and w separately before the division turns the stick-slip cycle's harmonics
+//! into a periodic error in Y. Subsampling (the stride) is the way to a coarser grid.
 
 use super::IdentifyError;
 use super::law::IdentificationLaw;
@@ -24,11 +28,13 @@ pub struct ObservationSettings {
 
 /// The every-how-many samples the likelihood sees for a fit interval.
 ///
-/// `None` chooses: every sample when the data are unfiltered (`cutoff_hz` = 0), else the
-/// largest stride whose interval does not exceed 1/(2 f_c), so that the samples are about
-/// independent in what the filter left of white noise (its Nyquist rate) rather than a
-/// thousand samples per second of a smooth curve. A given interval is rounded to whole
-/// samples.
+/// `None` chooses from the bandwidth `cutoff_hz` the measurement is trusted to (the rig case's
+/// low-pass cut-off): the largest stride whose interval does not exceed 1/(2 f_c), at which the
+/// noise of a record smoothed above f_c (by its acquisition) is about independent from sample
+/// to sample, as the likelihood's white noise is, rather than a thousand samples per second of
+/// a smooth curve; every sample when `cutoff_hz` is 0. The process's transition is exact at any
+/// interval, so subsampling loses information but adds no bias. A given interval is rounded to
+/// whole samples.
 pub fn stride(
     sampling_interval: f64,
     window_length: f64,
@@ -45,7 +51,7 @@ pub fn stride(
         return Err(IdentifyError::FitInterval {
             interval,
             sampling: sampling_interval,
-            window: window_length,
+            window: 0.1 * window_length,
         });
     }
     Ok(((interval / sampling_interval) * (1.0 + 1e-9))
@@ -131,8 +137,7 @@ impl Observation {
     }
 }
 
-/// Observes Y over the signals of one window (already filtered as the comparison with the
-/// model filters them).
+/// Observes Y over the (unfiltered) signals of one window.
 ///
 /// Refuses a window of fewer than [`MIN_SAMPLES`] samples, non-finite or non-increasing
 /// samples, a constant torque, a law whose cutting term vanishes wherever the bit turns, a

@@ -36,7 +36,7 @@ enum Intervals {
 }
 
 /// A constant bit speed of 8.6 rad/s (run 175's mean) and a WOB of 550 N, at 1 kHz.
-fn constant_speed(duration: f64) -> RigSignals {
+pub(super) fn constant_speed(duration: f64) -> RigSignals {
     let n = (duration * 1e3).round() as usize + 1;
     RigSignals {
         time: (0..n).map(|k| k as f64 * 1e-3).collect(),
@@ -48,7 +48,7 @@ fn constant_speed(duration: f64) -> RigSignals {
 }
 
 /// The bit speed of the 1-DOF rig in stick-slip (S_ss ≈ 117 %, 2.7 Hz) after 10 s of settling.
-fn stick_slip(duration: f64) -> RigSignals {
+pub(super) fn stick_slip(duration: f64) -> RigSignals {
     let case = RigCase::from_toml("[rig]\nmodel = \"1dof\"").expect("rig case");
     let structure = case.resolve_top_speed(None).expect("top speed");
     let run = simulate(
@@ -60,6 +60,40 @@ fn stick_slip(duration: f64) -> RigSignals {
     run.signals
 }
 
+/// The 1-DOF law of the default rig case, through which every synthetic record is observed.
+pub(super) fn law() -> IdentificationLaw {
+    IdentificationLaw::from_case(&RigCase::default(), RigModelKind::OneDof)
+}
+
+/// Record `index` of `process` on the bit speed of `base`, with white torque noise of 1 % of
+/// the mean torque, observed at every sample above 1 rad/s.
+pub(super) fn record(base: &RigSignals, process: &dyn Process, index: u64) -> super::Observation {
+    record_every(base, process, index, 1)
+}
+
+/// [`record`] with the likelihood seeing every `stride`-th sample.
+pub(super) fn record_every(
+    base: &RigSignals,
+    process: &dyn Process,
+    index: u64,
+    stride: usize,
+) -> super::Observation {
+    let law = law();
+    let mean_torque = base
+        .bit_speed
+        .iter()
+        .zip(&base.weight_on_bit)
+        .map(|(&w, &f)| law.split(w, f).0)
+        .sum::<f64>()
+        / base.time.len() as f64;
+    let (signals, _) = torque_record(base, &law, process, 0.01 * mean_torque, SEED, index);
+    let settings = ObservationSettings {
+        min_bit_speed: 1.0,
+        stride,
+    };
+    observe(&signals, law, settings).expect("observable record")
+}
+
 /// Replicates a design and checks bias and coverage of the rate and the intensity.
 fn check(
     base: &RigSignals,
@@ -68,23 +102,10 @@ fn check(
     truth: (f64, f64),
     intervals: Intervals,
 ) {
-    let law = IdentificationLaw::from_case(&RigCase::default(), RigModelKind::OneDof);
-    let mean_torque = base
-        .bit_speed
-        .iter()
-        .zip(&base.weight_on_bit)
-        .map(|(&w, &f)| law.split(w, f).0)
-        .sum::<f64>()
-        / base.time.len() as f64;
-    let settings = ObservationSettings {
-        min_bit_speed: 1.0,
-        stride: 1,
-    };
     let results: Vec<(Fit, [(f64, f64); 2])> = (0..RECORDS)
         .into_par_iter()
         .map(|i| {
-            let (signals, _) = torque_record(base, &law, process, 0.01 * mean_torque, SEED, i);
-            let obs = observe(&signals, law, settings).expect("observable record");
+            let obs = record(base, process, i);
             let f = fit(&obs, kind);
             let ci = match intervals {
                 Intervals::Information => [f.rate.ci95, f.intensity.ci95],

@@ -9,6 +9,7 @@
 pub mod calibrate;
 mod one_dof;
 pub mod signal;
+pub mod stochastic;
 mod two_dof;
 
 pub use one_dof::OneDofRig;
