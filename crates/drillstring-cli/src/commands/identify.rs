@@ -110,12 +110,8 @@ fn read_case(args: &IdentifyArgs) -> Result<RigCase> {
     RigCase::from_table(table).map_err(in_file)
 }
 
-/// The window of the measurement, unfiltered: Y = (TOB − R(w))/C(w) is nonlinear in the bit
-/// speed, and low-passing TOB and w before the division (as `rig` does to compare signals) mixes
-/// their sharp stick-slip harmonics into a periodic artifact in Y — on a simulated record with
-/// b₁ = 2 s⁻¹ the rig's 10 Hz filter made the estimate 18 s⁻¹ (tests/identify.rs). The likelihood
-/// instead sees samples one fit interval apart.
-fn measured_window(case: &RigCase) -> Result<RigSignals> {
+/// The measured record (checked to contain the window).
+fn measured_record(case: &RigCase) -> Result<RigSignals> {
     if case.data.file.is_empty() {
         return Err(
             BadInput("identify needs measured data: --data FILE (or data.file)".into()).into(),
@@ -131,7 +127,7 @@ fn measured_window(case: &RigCase) -> Result<RigSignals> {
         ))
         .into());
     }
-    Ok(all.window(start, end))
+    Ok(all)
 }
 
 /// One process's results.
@@ -198,11 +194,22 @@ fn identify_one(
 pub fn run(args: &IdentifyArgs) -> Result<()> {
     let clock = Instant::now();
     let mut case = read_case(args)?;
-    let signals = measured_window(&case)?;
+    let record = measured_record(&case)?;
+    let (start, end) = case.data.window;
+    // Y from the unfiltered window: Y = (TOB − R(w))/C(w) is nonlinear in the bit speed, and
+    // low-passing TOB and w before the division (as `rig` does to compare signals) mixes their
+    // sharp stick-slip harmonics into a periodic artifact in Y — on a simulated record with
+    // b₁ = 2 s⁻¹ the rig's 10 Hz filter made the estimate 18 s⁻¹ (tests/identify.rs). The
+    // likelihood sees samples one fit interval apart instead.
+    let signals = record.window(start, end);
     let settings = &case.identify;
     let mut calibrated = false;
     if args.calibrate {
-        let measured = summarize(&signals);
+        // The calibration compares filtered signals, as `rig --calibrate` does.
+        let filtered = record
+            .lowpassed(case.data.lowpass_cutoff_hz)
+            .window(start, end);
+        let measured = summarize(&filtered);
         let structure = case.resolve_top_speed(Some(measured.mean_top_speed_rad_s))?;
         let target = RigCase {
             model: settings.law,
@@ -443,7 +450,7 @@ fn print_table(
     );
     println!("intervals: {}", intervals_label(results));
     println!(
-        "{:<8} {:<16} {:>12} {:>11} {:>27} {:>12} {:>12}",
+        "{:<8} {:<20} {:>12} {:>11} {:>27} {:>12} {:>12}",
         "process", "parameter", "estimate", "std error", "95 % interval", "MLE", "moments"
     );
     for r in results {
@@ -469,7 +476,7 @@ fn print_table(
                 String::new()
             };
             println!(
-                "{:<8} {:<16} {:>12.5e} {:>11.3e} [{:>11.4e}, {:>11.4e}] {:>12} {:>12.4e}",
+                "{:<8} {:<20} {:>12.5e} {:>11.3e} [{:>11.4e}, {:>11.4e}] {:>12} {:>12.4e}",
                 if i == 0 { kind.name() } else { "" },
                 shown,
                 e.estimate,
@@ -587,6 +594,10 @@ fn write_outputs(
                 frequency_hz: &r.diagnostics.frequency_hz,
                 observed_psd: &r.diagnostics.observed_psd,
                 fitted_psd: &r.diagnostics.fitted_psd,
+                fitted_psd_band: (
+                    &r.diagnostics.fitted_psd_q025,
+                    &r.diagnostics.fitted_psd_q975,
+                ),
                 qq: &r.diagnostics.qq,
                 profile_rates: &r.profile_rates,
                 profile: &r.profile,

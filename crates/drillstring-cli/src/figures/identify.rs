@@ -24,8 +24,10 @@ pub struct FittedProcess<'a> {
     pub frequency_hz: &'a [f64],
     /// Observed PSD.
     pub observed_psd: &'a [f64],
-    /// Fitted PSD.
+    /// Fitted PSD: the mean over records of the fitted model.
     pub fitted_psd: &'a [f64],
+    /// Its 95 % band.
+    pub fitted_psd_band: (&'a [f64], &'a [f64]),
     /// QQ data (normal quantile, innovation quantile).
     pub qq: &'a [(f64, f64)],
     /// Profile: rates and ln L_p − ln L_max.
@@ -185,8 +187,17 @@ fn spectra(d: &IdentifyFigures<'_>) -> Figure {
         });
     }
     for (i, f) in d.fits.iter().enumerate() {
+        if i == 0 {
+            panel.bands.push(Band {
+                name: format!("{}: 95 % of the model's records", f.label),
+                x: f.frequency_hz[1..].to_vec(),
+                lower: f.fitted_psd_band.0[1..].to_vec(),
+                upper: f.fitted_psd_band.1[1..].to_vec(),
+                color: Some(i),
+            });
+        }
         panel.series.push(Series {
-            name: format!("{}: fitted H + white noise", f.label),
+            name: format!("{}: fitted H + white noise (mean)", f.label),
             x: f.frequency_hz[1..].to_vec(),
             y: f.fitted_psd[1..].to_vec(),
             style: Style::Dashed,

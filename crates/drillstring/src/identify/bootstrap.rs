@@ -20,7 +20,9 @@
 //! noise are studentized on their logarithm (se(ln θ) = se/θ), so that their intervals stay
 //! positive; the bias-corrected rate, which may be ≤ 0, and μ as they are (the rate's bias of
 //! about 4/T does not depend on the rate, its logarithm's does). Records whose fit ends on a
-//! bound of the search or has no finite standard error are counted and left out.
+//! bound of the search or has no finite standard error are counted and left out. An interval's
+//! end more than 10⁶ times the estimate away is reported as ±∞ (null in JSON): the record does
+//! not bound the parameter.
 
 use super::estimate::{Fit, PARAMETERS, fit_from};
 use super::observation::Observation;
@@ -62,6 +64,29 @@ const LOGARITHMIC: [bool; PARAMETERS] = [false, true, false, true];
 /// Per parameter of `fit`, in the order of [`Bootstrap::parameters`]: (estimate, std error).
 fn values(fit: &Fit) -> [(f64, f64); PARAMETERS] {
     [fit.rate, fit.intensity, fit.mean, fit.noise].map(|e| (e.estimate, e.std_error))
+}
+
+/// How far from the estimate an interval's end may lie before it is reported as unbounded.
+const UNBOUNDED: f64 = 1e6;
+
+/// The interval with an end more than [`UNBOUNDED`] times |estimate| away replaced by ±∞: a
+/// studentized quantile of a record that does not bound the parameter (a process that is white
+/// at the fit interval, whose rate and intensity then trade off against the noise) can land
+/// anywhere up to the overflow of the exponential, and no such number means anything.
+fn unbounded_beyond((lo, hi): (f64, f64), estimate: f64) -> (f64, f64) {
+    let reach = UNBOUNDED * estimate.abs();
+    (
+        if lo < estimate - reach {
+            f64::NEG_INFINITY
+        } else {
+            lo
+        },
+        if hi > estimate + reach {
+            f64::INFINITY
+        } else {
+            hi
+        },
+    )
 }
 
 /// Runs `replications` bootstrap records of `fit` on the samples of `obs` (module docs).
@@ -112,7 +137,7 @@ pub fn bootstrap(obs: &Observation, fit: &Fit, replications: usize, seed: u64) -
             mean,
             std,
             bias: mean - simulated,
-            ci95,
+            ci95: unbounded_beyond(ci95, centre),
         }
     });
     Bootstrap {

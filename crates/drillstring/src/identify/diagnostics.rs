@@ -8,7 +8,9 @@
 use super::distributions::{chi_square_survival, normal_quantile};
 use super::estimate::{Fit, Likelihood};
 use super::observation::Observation;
-use crate::stats::{quantile_sorted, welch_psd};
+use super::synthetic::model_record;
+use crate::stats::{quantile, quantile_sorted, welch_psd};
+use rayon::prelude::*;
 
 /// Lags of the innovations' autocorrelation and of the Ljung–Box statistic.
 pub const LAGS: usize = 20;
@@ -52,10 +54,13 @@ pub struct Diagnostics {
     pub frequency_hz: Vec<f64>,
     /// Welch PSD of √Y − μ̂ on the fit grid (gaps interpolated linearly), 1/Hz.
     pub observed_psd: Vec<f64>,
-    /// The fitted model's PSD on the same grid: AR(1) plus white noise,
-    /// 2Δ [σ²g/(1 − 2a cos 2πfΔ + a²) + s²ρ̄]; for the coupled process that of the OU process
-    /// it equals at the mean square bit speed.
+    /// The fitted model's PSD: the mean of the same estimate over records of the model at its
+    /// maximum on the same samples (gaps filled alike).
     pub fitted_psd: Vec<f64>,
+    /// The 2.5 % quantile of those records' PSD at each frequency.
+    pub fitted_psd_q025: Vec<f64>,
+    /// The 97.5 % quantile.
+    pub fitted_psd_q975: Vec<f64>,
     /// The smoothed H (Rauch–Tung–Striebel) at every sample.
     pub smoothed: Vec<f64>,
     /// Its standard deviation.
@@ -102,7 +107,7 @@ pub fn diagnose(obs: &Observation, fit: &Fit) -> Diagnostics {
             (normal_quantile(p), quantile_sorted(&sorted, p))
         })
         .collect();
-    let (frequency_hz, observed_psd, fitted_psd) = spectra(obs, fit, &likelihood);
+    let psd = spectra(obs, fit);
     let (smoothed, variance_h) = likelihood.smoothed(fit);
     Diagnostics {
         time,
@@ -117,25 +122,40 @@ pub fn diagnose(obs: &Observation, fit: &Fit) -> Diagnostics {
             p_value: chi_square_survival(statistic, dof as f64),
         },
         qq,
-        frequency_hz,
-        observed_psd,
-        fitted_psd,
+        frequency_hz: psd.frequency_hz,
+        observed_psd: psd.observed,
+        fitted_psd: psd.mean,
+        fitted_psd_q025: psd.q025,
+        fitted_psd_q975: psd.q975,
         smoothed,
         smoothed_std: variance_h.iter().map(|v| v.sqrt()).collect(),
     }
 }
 
-/// Observed and fitted spectra of √Y − μ̂ on the fit grid.
-fn spectra(
-    obs: &Observation,
-    fit: &Fit,
-    likelihood: &Likelihood<'_>,
-) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+/// Records of the fitted model behind the fitted spectrum and its band.
+const PSD_RECORDS: usize = 100;
+/// Their seed: the diagnostics of a record are reproducible.
+const PSD_SEED: u64 = 4_9;
+
+/// The spectra of √Y − μ̂ on the fit grid: the observed one, and the mean and 95 % band of the
+/// same estimate over [`PSD_RECORDS`] records of the fitted model (at its maximum) on the same
+/// samples — the gaps of a stuck bit, filled by linear interpolation before the Welch estimate,
+/// take power from the high frequencies, and the model's records go through the same filling.
+struct Spectra {
+    frequency_hz: Vec<f64>,
+    observed: Vec<f64>,
+    mean: Vec<f64>,
+    q025: Vec<f64>,
+    q975: Vec<f64>,
+}
+
+/// Welch PSD on the fit grid of `z − mean` with the unobserved grid points interpolated
+/// linearly (nearest value beyond the ends); half the grid per segment, resolution 2/T.
+fn grid_psd(obs: &Observation, z: &[f64], mean: f64) -> crate::stats::Psd {
     let stride = obs.settings.stride;
     let grid: Vec<usize> = (0..obs.time.len()).step_by(stride).collect();
     let seen: Vec<usize> = grid.iter().copied().filter(|&k| obs.observed[k]).collect();
-    let value = |k: usize| obs.root_factor[k] - fit.mean.estimate;
-    // Linear interpolation over unobserved grid points, nearest value beyond the ends.
+    let value = |k: usize| z[k] - mean;
     let mut series = Vec::with_capacity(grid.len());
     let mut next = 0;
     for &k in &grid {
@@ -157,30 +177,39 @@ fn spectra(
         };
         series.push(v);
     }
-    let dt = obs.fit_interval();
-    // Half the record per segment (three with the 50 % overlap): resolution 2/T.
     let segment = ((series.len() / 2) & !1).max(16).min(series.len() & !1);
-    let psd = welch_psd(&series, 1.0 / dt, segment);
-    let rate = likelihood.rate(fit.coordinates[0]);
-    let (kappa, sigma2) = match fit.process {
-        super::ProcessKind::Ou => (rate, fit.intensity.estimate.powi(2)),
-        super::ProcessKind::Cp => {
-            let w2 = obs.mean_square_bit_speed();
-            (rate * w2, fit.intensity.estimate.powi(2) * w2)
-        }
-    };
-    let a = (-kappa * dt).exp();
-    let q = sigma2 * (1.0 - a * a) / (2.0 * kappa);
-    let noise = fit.noise.estimate.powi(2) * obs.mean_noise_weight();
-    let fitted = psd
-        .frequency_hz
-        .iter()
-        .map(|f| {
-            let c = (std::f64::consts::TAU * f * dt).cos();
-            2.0 * dt * (q / (1.0 - 2.0 * a * c + a * a) + noise)
+    welch_psd(&series, 1.0 / obs.fit_interval(), segment)
+}
+
+fn spectra(obs: &Observation, fit: &Fit) -> Spectra {
+    let observed = grid_psd(obs, &obs.root_factor, fit.mean.estimate);
+    let mut at_maximum = fit.clone();
+    at_maximum.rate.estimate = fit.rate_mle;
+    let records: Vec<Vec<f64>> = (0..PSD_RECORDS as u64)
+        .into_par_iter()
+        .map(|b| {
+            grid_psd(
+                obs,
+                &model_record(obs, &at_maximum, PSD_SEED, b),
+                fit.mean.estimate,
+            )
+            .power
         })
         .collect();
-    (psd.frequency_hz, psd.power, fitted)
+    let bins = observed.power.len();
+    let at = |i: usize| -> Vec<f64> { records.iter().map(|r| r[i]).collect() };
+    let mean = (0..bins)
+        .map(|i| at(i).iter().sum::<f64>() / PSD_RECORDS as f64)
+        .collect();
+    let q025 = (0..bins).map(|i| quantile(&at(i), 0.025)).collect();
+    let q975 = (0..bins).map(|i| quantile(&at(i), 0.975)).collect();
+    Spectra {
+        frequency_hz: observed.frequency_hz,
+        observed: observed.power,
+        mean,
+        q025,
+        q975,
+    }
 }
 
 #[cfg(test)]
