@@ -65,7 +65,7 @@ pub enum Command {
     Verify(crate::commands::verify::VerifyArgs),
     /// Laboratory rig of Appendix A: 1-DOF/2-DOF models against measured data, calibration.
     #[command(
-        after_help = "Examples:\n  drillstring rig --model 1dof --data data/lavi-rig-175/175_completo_1.mat --window 37:41 --out rig1\n  drillstring rig --model 2dof --data 175_completo_1.mat --calibrate --out rig2"
+        after_help = "Examples:\n  drillstring rig --model 1dof --data data/lavi-rig-175/175_completo_1.mat --window 37:41 --out rig1\n  drillstring rig --model 2dof --data 175_completo_1.mat --calibrate --out rig2\n  drillstring rig --model 1dof --data 175_completo_1.mat --stochastic id175/identify.json --out rig-stochastic"
     )]
     Rig(crate::commands::rig::RigArgs),
     /// Identify the stochastic rock process from measured signals: Y(t) through a rig law, the

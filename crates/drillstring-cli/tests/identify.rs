@@ -285,6 +285,9 @@ fn bad_input_exits_2_naming_the_problem() {
         "{e}"
     );
 
+    let e = rejected(&["identify", "--data", mat, "--fit-interval", "soon"]);
+    assert!(e.contains("--fit-interval"), "{e}");
+
     let not_identify = dir.join("other.json");
     std::fs::write(&not_identify, "{\"status\": \"complete\"}").unwrap();
     let e = rejected(&[

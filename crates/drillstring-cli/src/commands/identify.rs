@@ -2,7 +2,7 @@
 //! factor Y(t) observed through a rig law, the OU and coupled processes fitted by exact
 //! likelihood, their uncertainty, diagnostics and the choice between them.
 
-use crate::args::BadInput;
+use crate::args::{BadInput, quantity_flag};
 use crate::figures::{FittedProcess, IdentifyFigures, render_identify_figures};
 use crate::measured;
 use crate::output::{ensure_dir, print_json, write_json};
@@ -21,6 +21,7 @@ use drillstring::rig::calibrate::{calibrate, with_parameters};
 use drillstring::rig::{
     ProcessSelection, RigCase, RigSignals, law_from_name, parse_window, summarize,
 };
+use drillstring::units::Dimension;
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -97,6 +98,9 @@ fn read_case(args: &IdentifyArgs) -> Result<RigCase> {
         set(&mut table, "identify", "process", s(p.clone()));
     }
     if let Some(f) = &args.fit_interval {
+        if f.trim() != "auto" {
+            quantity_flag("fit-interval", f, Dimension::Time, "s")?;
+        }
         set(&mut table, "identify", "fit_interval", s(f.clone()));
     }
     if let Some(b) = args.bootstrap {
@@ -505,6 +509,18 @@ fn print_table(
             d.autocorrelation[0],
             d.ljung_box.p_value
         );
+        let name = r.fit.process.name();
+        if let Some(b) = r.fit.at_bound {
+            println!(
+                "         {name}: the search ended on the bound of its {b} coordinate (the window \
+                 does not bound it): no standard error for it"
+            );
+        } else if r.estimates().iter().any(|e| e.std_error.is_nan()) {
+            println!(
+                "         {name}: the observed information is not positive definite at the \
+                 maximum: the window does not determine all four parameters"
+            );
+        }
         if let Err(e) = r.fit.constraint() {
             println!(
                 "         {}: the estimates violate the model's constraint: {e}",

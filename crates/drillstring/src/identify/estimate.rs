@@ -140,7 +140,7 @@ impl Fit {
     }
 
     /// h = √(1 − σ²/(2·rate)) of Eqs (4.14)/(4.24) for the estimated rate and intensity, or
-    /// NaN where they violate Eq (4.15)/(4.25) (then no h makes E[Y] = 1).
+    /// NaN where they violate Eq (4.15)/(4.25) (then no h makes E\[Y\] = 1).
     pub fn implied_h(&self) -> f64 {
         let v =
             self.intensity.estimate.powi(2) * self.process.stationary_variance(self.rate.estimate);

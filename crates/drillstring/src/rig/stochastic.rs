@@ -54,7 +54,8 @@ impl StochasticOneDof<'_> {
     }
 
     /// Sample `index` of the ensemble keyed by `seed`: the signals over `window` (on the
-    /// window's time axis) with [`FILTER_MARGIN_S`] before it, every `sim.output_interval`.
+    /// window's time axis) with one second (the filter margin) before it, every
+    /// `sim.output_interval`.
     pub fn sample(
         &self,
         sim: &RigSimulation,
