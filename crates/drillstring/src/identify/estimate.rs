@@ -87,11 +87,6 @@ impl Estimate {
             ci95: (estimate - Z_975 * std_error, estimate + Z_975 * std_error),
         }
     }
-
-    /// Whether `value` lies in the interval.
-    pub fn covers(&self, value: f64) -> bool {
-        self.ci95.0 <= value && value <= self.ci95.1
-    }
 }
 
 /// A fitted process.
@@ -206,11 +201,6 @@ impl<'a> Likelihood<'a> {
     /// The noise ratio λ = s²/σ² at x₁ = ln λ'.
     pub fn noise_ratio(&self, x1: f64) -> f64 {
         x1.exp() * self.noise_scale
-    }
-
-    /// x₁ of a noise ratio λ.
-    pub fn noise_coordinate(&self, noise_ratio: f64) -> f64 {
-        (noise_ratio / self.noise_scale).ln()
     }
 
     /// The box of (x₀, x₁).

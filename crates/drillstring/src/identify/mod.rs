@@ -5,8 +5,10 @@
 //! This module owns the statistics: how the random factor Y(t) = (h + H(t))² of Eq (4.2) is
 //! observed through a bit–rock law, the likelihood of the processes H of Chapter 4, the
 //! estimates with their uncertainty, the diagnostics and the choice between the processes. It
-//! reads no files and draws no figures; the command-line program hands it windowed, filtered
-//! [`crate::rig::RigSignals`] and writes what it returns.
+//! reads no files and draws no figures; the command-line program hands it windowed, unfiltered
+//! [`crate::rig::RigSignals`] and writes what it returns. (Low-passing TOB and bit speed before
+//! the division by the nonlinear law would put the stick-slip cycle into Y; the likelihood
+//! instead sees every `stride`-th sample, [`observation::stride`].)
 //!
 //! **Flow.** Signals + a law → [`observation::observe`]: Y_k, its square root z_k = √Y_k and the
 //! variance weight of each sample → [`estimate::fit`] for the Ornstein–Uhlenbeck process
@@ -30,7 +32,9 @@
 //! simulator steps ([`crate::process::Process::exact_step`]). H₀ is stationary. The likelihood
 //! is that of this linear Gaussian state-space model, evaluated exactly by a Kalman filter
 //! ([`kalman`]); samples where the bit turns slower than a threshold (the laws do not describe
-//! a stuck bit) are missing data, across which the filter only predicts.
+//! a stuck bit), and those between the samples one fit interval apart, are missing data, across
+//! which the filter only predicts. [`estimate`] says how the maximum is found, how the rate's
+//! small-sample bias is corrected and where the intervals come from.
 
 pub mod bootstrap;
 pub mod choice;
