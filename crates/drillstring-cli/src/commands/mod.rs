@@ -8,6 +8,7 @@
 
 mod config;
 mod grid_runner;
+mod identify;
 mod map;
 mod mc;
 mod modes;
@@ -62,6 +63,10 @@ pub enum Command {
     /// Laboratory rig of Appendix A: 1-DOF/2-DOF models against measured data, calibration.
     #[command(after_help = rig::EXAMPLES)]
     Rig(rig::RigArgs),
+    /// Identify the stochastic rock process from measured signals: Y(t) through a rig law, the
+    /// OU and coupled processes by exact likelihood, intervals, diagnostics, model choice.
+    #[command(after_help = identify::EXAMPLES)]
+    Identify(identify::IdentifyArgs),
     /// Stability map: stick-slip severity over a WOB × Ω grid (Figs 3.32/3.33); with --samples
     /// an ensemble at every point (Fig 4.31). Rerun into the same --out to resume.
     #[command(after_help = map::EXAMPLES)]
@@ -82,6 +87,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Mc(args) => mc::run(&args),
         Command::Verify(args) => verify::run(&args),
         Command::Rig(args) => rig::run(&args),
+        Command::Identify(args) => identify::run(&args),
         Command::Map(args) => map::run(&args),
         Command::Sweep(args) => sweep::run(&args),
     }

@@ -8,12 +8,14 @@
 //! and [`crate::plot`] only, never on the commands that call them.
 
 mod ensemble;
+mod identify;
 mod modes;
 mod simulation;
 mod study;
 mod style;
 
 pub use ensemble::{EnsembleData, render_ensemble_figures};
+pub use identify::{FittedProcess, IdentifyFigures, render_identify_figures};
 pub use modes::{ModalResults, render_modal_figures};
 pub use simulation::render_simulation_figures;
 pub use study::{MapData, SweepData, render_map_figures, render_sweep_figures};
