@@ -12,6 +12,7 @@
 
 use crate::bit_rock::{BitRockLaw, LaneLaw, TuckerWang, law_from_settings};
 use crate::config::{BitRockSettings, Case, ProcessSettings};
+use crate::exact::{DecodeError, ExactMoments, take_u64};
 use crate::integrate::{IntegrationError, StateSpan, solve};
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::avx512::F64x16;
@@ -21,7 +22,8 @@ use crate::reduced::ReducedModel;
 use crate::resources::{self, MemoryError};
 use crate::rng::{LaneNoise, NoiseStream};
 use crate::simulate::{Model, ModelError, ModelWarning, tolerances};
-use crate::stats::{self, Ecdf, Moments};
+use crate::sketch::QuantileSketch;
+use crate::stats::{self, Ecdf};
 use crate::stochastic::{
     ExplicitSample, ExplicitScheme, ExponentialLanes, LaneObservation, Lockstep, SampleState,
     SchemeChoice, StochasticDrillString, load_of,
@@ -816,7 +818,7 @@ impl Envelope {
                 |values: &mut Vec<f64>, k| {
                     values.clear();
                     values.extend(columns.iter().map(|c| f64::from(c[k])));
-                    let m = Moments::from_slice(values);
+                    let m = ExactMoments::from_slice(values);
                     let q025 = stats::quantile_select(values, 0.025);
                     let q975 = stats::quantile_select(values, 0.975);
                     [m.mean(), m.std(), q025, q975]
@@ -869,7 +871,7 @@ pub struct Quantiles {
 impl ScalarStatistics {
     /// Statistics of `values` (in sample order).
     pub fn new(values: &[f64]) -> ScalarStatistics {
-        let m = Moments::from_slice(values);
+        let m = ExactMoments::from_slice(values);
         let mut sorted = values.to_vec();
         sorted.sort_by(f64::total_cmp);
         ScalarStatistics {
@@ -983,10 +985,7 @@ impl EnsembleStatistics {
         let spectra = |f: fn(&Trace) -> &Vec<f32>| {
             let psds: Vec<stats::Psd> = completed
                 .par_iter()
-                .map(|s| {
-                    let x: Vec<f64> = f(&s.trace)[..len].iter().map(|&v| f64::from(v)).collect();
-                    stats::welch_psd(&x, fs, segment)
-                })
+                .map(|s| sample_psd(&f(&s.trace)[..len], fs, segment))
                 .collect();
             let freq = psds
                 .first()
@@ -1017,6 +1016,274 @@ impl EnsembleStatistics {
             bit_axial_speed_psd,
             any_axial_reversal: completed.iter().any(|s| s.min_bit_axial_speed < 0.0),
         }
+    }
+}
+
+/// The samples [⌊K n/N⌋, ⌊(K + 1) n/N⌋) of shard K (0-based) of N of an n-sample ensemble: the
+/// shards of any N are disjoint and cover 0..n in order. `None` unless K < N.
+pub fn shard_range(samples: u64, shard: u64, shards: u64) -> Option<std::ops::Range<u64>> {
+    if shard >= shards {
+        return None;
+    }
+    let bound = |k: u64| (u128::from(k) * u128::from(samples) / u128::from(shards)) as u64;
+    Some(bound(shard)..bound(shard + 1))
+}
+
+/// The PSD of the first samples of one decimated signal, as every ensemble spectrum is formed.
+fn sample_psd(signal: &[f32], fs: f64, segment: usize) -> stats::Psd {
+    let x: Vec<f64> = signal.iter().map(|&v| f64::from(v)).collect();
+    stats::welch_psd(&x, fs, segment)
+}
+
+/// An [`Envelope`] built one sample at a time: exact moments (the same bits as
+/// [`Envelope`]'s from all columns at once) and a [`QuantileSketch`] per point, so the samples
+/// need not be kept and partial envelopes merge.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct EnvelopeSketch {
+    moments: Vec<ExactMoments>,
+    quantiles: Vec<QuantileSketch>,
+}
+
+impl EnvelopeSketch {
+    /// An empty envelope of `len` points with sketches of `capacity` values per level.
+    pub fn new(len: usize, capacity: usize) -> EnvelopeSketch {
+        EnvelopeSketch {
+            moments: vec![ExactMoments::new(); len],
+            quantiles: vec![QuantileSketch::new(capacity); len],
+        }
+    }
+
+    /// Adds one sample's column (its first `len` values).
+    pub fn push(&mut self, column: &[f32]) {
+        for ((m, q), &v) in self.moments.iter_mut().zip(&mut self.quantiles).zip(column) {
+            m.push(f64::from(v));
+            q.push(v);
+        }
+    }
+
+    /// Adds another envelope of the same points.
+    pub fn merge(&mut self, other: &EnvelopeSketch) {
+        if self.moments.is_empty() {
+            *self = other.clone();
+            return;
+        }
+        for (m, o) in self.moments.iter_mut().zip(&other.moments) {
+            m.merge(o);
+        }
+        for (q, o) in self.quantiles.iter_mut().zip(&other.quantiles) {
+            q.merge(o);
+        }
+    }
+
+    /// Mean and std (exact), 2.5 % and 97.5 % quantiles (within [`Self::rank_error_bound`]).
+    pub fn envelope(&self) -> Envelope {
+        let q: Vec<Vec<f64>> = self
+            .quantiles
+            .par_iter()
+            .map(|s| s.quantiles(&[0.025, 0.975]))
+            .collect();
+        Envelope {
+            mean: self.moments.iter().map(ExactMoments::mean).collect(),
+            std: self.moments.iter().map(ExactMoments::std).collect(),
+            q025: q.iter().map(|v| v[0]).collect(),
+            q975: q.iter().map(|v| v[1]).collect(),
+        }
+    }
+
+    /// The largest rank-error bound over the points, as a fraction of the samples (0 when every
+    /// value is still held and the quantiles are exact).
+    pub fn rank_error_bound(&self) -> f64 {
+        self.quantiles
+            .iter()
+            .map(|q| q.rank_error_bound() as f64 / q.count().max(1) as f64)
+            .fold(0.0, f64::max)
+    }
+
+    /// Appends the envelope to `out`.
+    pub fn encode(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&(self.moments.len() as u64).to_le_bytes());
+        for (m, q) in self.moments.iter().zip(&self.quantiles) {
+            m.encode(out);
+            q.encode(out);
+        }
+    }
+
+    /// Reads an envelope written by [`EnvelopeSketch::encode`] off the front of `bytes`.
+    pub fn decode(bytes: &mut &[u8]) -> Result<EnvelopeSketch, DecodeError> {
+        let len = take_u64(bytes)?;
+        // Each point takes well over 8 bytes, so a length beyond the bytes left is corrupt.
+        if len > bytes.len() as u64 / 8 {
+            return Err(DecodeError::Invalid {
+                field: "envelope length",
+                value: len,
+            });
+        }
+        let mut e = EnvelopeSketch::default();
+        for _ in 0..len {
+            e.moments.push(ExactMoments::decode(bytes)?);
+            e.quantiles.push(QuantileSketch::decode(bytes)?);
+        }
+        Ok(e)
+    }
+}
+
+/// The envelopes and spectra of an ensemble reduced as its samples stream by (`mc
+/// --envelope-sketch`): per-sample values are kept by the caller, the traces are not.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnsembleSketch {
+    capacity: usize,
+    /// Output times a completed sample's trace covers.
+    len: usize,
+    fs: f64,
+    segment: usize,
+    psd_frequency_hz: Vec<f64>,
+    /// Bit speed, bit axial speed, torque on bit, cutting coefficient.
+    signals: [EnvelopeSketch; 4],
+    /// Bit speed and bit axial speed PSDs (empty until a sample completes).
+    spectra: [EnvelopeSketch; 2],
+}
+
+impl EnsembleSketch {
+    /// An empty reduction for traces at `time` with sketches of `capacity` values per level.
+    pub fn new(time: &[f64], capacity: usize) -> EnsembleSketch {
+        let len = time.len();
+        let fs = if len > 1 {
+            1.0 / (time[1] - time[0])
+        } else {
+            1.0
+        };
+        EnsembleSketch {
+            capacity,
+            len,
+            fs,
+            segment: crate::simulate::spectral_segment(len, fs),
+            psd_frequency_hz: Vec::new(),
+            signals: std::array::from_fn(|_| EnvelopeSketch::new(len, capacity)),
+            spectra: Default::default(),
+        }
+    }
+
+    /// Adds a sample; failed samples are not part of the envelopes.
+    pub fn push(&mut self, sample: &SampleResult) {
+        if !sample.completed() {
+            return;
+        }
+        let t = &sample.trace;
+        let len = self.len.min(t.bit_speed.len());
+        for (e, signal) in self.signals.iter_mut().zip([
+            &t.bit_speed,
+            &t.bit_axial_speed,
+            &t.torque_on_bit,
+            &t.cutting_coefficient,
+        ]) {
+            e.push(&signal[..len]);
+        }
+        for (k, signal) in [&t.bit_speed, &t.bit_axial_speed].into_iter().enumerate() {
+            let psd = sample_psd(&signal[..len], self.fs, self.segment);
+            if self.spectra[k].moments.is_empty() {
+                self.spectra[k] = EnvelopeSketch::new(psd.power.len(), self.capacity);
+                self.psd_frequency_hz = psd.frequency_hz.clone();
+            }
+            let power: Vec<f32> = psd.power.iter().map(|&v| v as f32).collect();
+            self.spectra[k].push(&power);
+        }
+    }
+
+    /// Adds another reduction of the same ensemble's other samples.
+    pub fn merge(&mut self, other: &EnsembleSketch) {
+        for (s, o) in self.signals.iter_mut().zip(&other.signals) {
+            s.merge(o);
+        }
+        if self.psd_frequency_hz.is_empty() {
+            self.psd_frequency_hz = other.psd_frequency_hz.clone();
+        }
+        for (s, o) in self.spectra.iter_mut().zip(&other.spectra) {
+            s.merge(o);
+        }
+    }
+
+    /// The largest rank-error bound of any envelope quantile, as a fraction of the samples.
+    pub fn rank_error_bound(&self) -> f64 {
+        self.signals
+            .iter()
+            .chain(&self.spectra)
+            .map(EnvelopeSketch::rank_error_bound)
+            .fold(0.0, f64::max)
+    }
+
+    /// Appends the reduction to `out`.
+    pub fn encode(&self, out: &mut Vec<u8>) {
+        for v in [self.capacity as u64, self.len as u64, self.segment as u64] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        out.extend_from_slice(&self.fs.to_bits().to_le_bytes());
+        out.extend_from_slice(&(self.psd_frequency_hz.len() as u64).to_le_bytes());
+        for f in &self.psd_frequency_hz {
+            out.extend_from_slice(&f.to_bits().to_le_bytes());
+        }
+        for e in self.signals.iter().chain(&self.spectra) {
+            e.encode(out);
+        }
+    }
+
+    /// Reads a reduction written by [`EnsembleSketch::encode`] off the front of `bytes`.
+    pub fn decode(bytes: &mut &[u8]) -> Result<EnsembleSketch, DecodeError> {
+        let capacity = take_u64(bytes)? as usize;
+        let len = take_u64(bytes)? as usize;
+        let segment = take_u64(bytes)? as usize;
+        let fs = f64::from_bits(take_u64(bytes)?);
+        let bins = take_u64(bytes)?;
+        if bins > bytes.len() as u64 / 8 {
+            return Err(DecodeError::Invalid {
+                field: "spectrum length",
+                value: bins,
+            });
+        }
+        let psd_frequency_hz = (0..bins)
+            .map(|_| take_u64(bytes).map(f64::from_bits))
+            .collect::<Result<Vec<f64>, _>>()?;
+        let mut parts = Vec::with_capacity(6);
+        for _ in 0..6 {
+            parts.push(EnvelopeSketch::decode(bytes)?);
+        }
+        let mut parts = parts.into_iter();
+        let mut next = || parts.next().unwrap_or_default();
+        Ok(EnsembleSketch {
+            capacity,
+            len,
+            fs,
+            segment,
+            psd_frequency_hz,
+            signals: std::array::from_fn(|_| next()),
+            spectra: std::array::from_fn(|_| next()),
+        })
+    }
+}
+
+impl EnsembleStatistics {
+    /// The reduction of samples whose envelopes and spectra were streamed into `sketch`: the
+    /// per-sample statistics as [`EnsembleStatistics::new`] forms them (exact), the envelopes'
+    /// mean and std exact, their quantiles within the sketch's rank-error bound.
+    pub fn with_sketch(
+        samples: &[SampleResult],
+        time: &[f64],
+        sketch: &EnsembleSketch,
+    ) -> EnsembleStatistics {
+        let mut stats = EnsembleStatistics::new(samples, time);
+        if !samples.iter().any(SampleResult::completed) {
+            return stats;
+        }
+        let len = sketch.len.min(time.len());
+        let [speed, axial, torque, cutting] = &sketch.signals;
+        stats.time = time[..len].to_vec();
+        stats.bit_speed = speed.envelope();
+        stats.bit_axial_speed = axial.envelope();
+        stats.torque_on_bit = torque.envelope();
+        stats.cutting_coefficient = cutting.envelope();
+        stats.psd_frequency_hz = sketch.psd_frequency_hz.clone();
+        stats.bit_speed_psd = sketch.spectra[0].envelope();
+        stats.bit_axial_speed_psd = sketch.spectra[1].envelope();
+        stats
     }
 }
 
@@ -1063,6 +1330,98 @@ mod tests {
             one[0].stick_slip_severity_pct,
             one[1].stick_slip_severity_pct
         );
+    }
+
+    #[test]
+    fn shards_cover_the_samples_once_in_order() {
+        for (n, shards) in [(256, 4), (10, 7), (3, 7), (1_000_003, 7), (u64::MAX, 3)] {
+            let ranges: Vec<_> = (0..shards)
+                .map(|k| shard_range(n, k, shards).unwrap())
+                .collect();
+            assert_eq!(ranges[0].start, 0);
+            assert_eq!(ranges.last().unwrap().end, n);
+            assert!(ranges.windows(2).all(|w| w[0].end == w[1].start));
+        }
+        assert_eq!(shard_range(256, 1, 4), Some(64..128));
+        assert_eq!(shard_range(10, 7, 7), None);
+    }
+
+    #[test]
+    fn merged_shards_give_the_same_statistics_for_any_number_of_shards() {
+        for process in ["ou", "cp"] {
+            let mc = study("[stochastic]\nduration = 10\nwarmup = 50", process);
+            let time = mc.output_times();
+            let n = 40;
+            let all = run_samples(&mc, 0..n, &|| {});
+            let exact = EnsembleStatistics::new(&all, &time);
+            // Capacity 8 forces compactions, so the sketched quantiles are approximate.
+            let capacity = 8;
+            let mut reference: Option<EnsembleStatistics> = None;
+            for shards in [1, 2, 3, 7] {
+                let mut samples = Vec::new();
+                let mut sketch = EnsembleSketch::new(&time, capacity);
+                // Merged in reverse shard order: the result must not depend on it.
+                for k in (0..shards).rev() {
+                    let part = run_samples(&mc, shard_range(n, k, shards).unwrap(), &|| {});
+                    let mut partial = EnsembleSketch::new(&time, capacity);
+                    part.iter().for_each(|s| partial.push(s));
+                    let mut bytes = Vec::new();
+                    partial.encode(&mut bytes);
+                    sketch.merge(&EnsembleSketch::decode(&mut bytes.as_slice()).unwrap());
+                    samples.push(part);
+                }
+                let samples = merge(samples);
+                assert_eq!(samples, all, "{process} {shards}");
+                assert_eq!(EnsembleStatistics::new(&samples, &time), exact);
+                let stripped: Vec<SampleResult> = samples
+                    .iter()
+                    .map(|s| SampleResult {
+                        trace: Trace::default(),
+                        ..s.clone()
+                    })
+                    .collect();
+                let sketched = EnsembleStatistics::with_sketch(&stripped, &time, &sketch);
+                assert_eq!(sketched.severity, exact.severity);
+                assert_eq!(sketched.convergence, exact.convergence);
+                for (a, b) in [
+                    (&sketched.bit_speed, &exact.bit_speed),
+                    (&sketched.torque_on_bit, &exact.torque_on_bit),
+                    (&sketched.cutting_coefficient, &exact.cutting_coefficient),
+                    (&sketched.bit_speed_psd, &exact.bit_speed_psd),
+                ] {
+                    // Mean and std: the same bits as from all traces at once.
+                    assert_eq!(a.mean, b.mean, "{process} {shards}");
+                    assert_eq!(a.std, b.std, "{process} {shards}");
+                    assert_eq!(a.q025.len(), b.q025.len());
+                }
+                assert_eq!(sketched.psd_frequency_hz, exact.psd_frequency_hz);
+                // Quantiles within the tracked bound: the sketched 2.5 % quantile of the bit
+                // speed lies between the exact order statistics that far away in rank.
+                let bound = sketch.rank_error_bound() * n as f64;
+                assert!(bound > 0.0);
+                for (k, &q) in sketched.bit_speed.q025.iter().enumerate() {
+                    let mut column: Vec<f64> = all
+                        .iter()
+                        .filter(|s| s.completed())
+                        .map(|s| f64::from(s.trace.bit_speed[k]))
+                        .collect();
+                    column.sort_by(f64::total_cmp);
+                    let h = (column.len() - 1) as f64 * 0.025;
+                    let lo = (h - bound).floor().max(0.0) as usize;
+                    let hi = ((h + bound).ceil() as usize).min(column.len() - 1);
+                    assert!(
+                        column[lo] <= q && q <= column[hi],
+                        "{process} {shards} t{k}"
+                    );
+                }
+                if let Some(r) = &reference {
+                    assert_eq!(r.severity, sketched.severity);
+                    assert_eq!(r.bit_speed.mean, sketched.bit_speed.mean);
+                    assert_eq!(r.bit_speed.std, sketched.bit_speed.std);
+                }
+                reference = Some(sketched);
+            }
+        }
     }
 
     #[test]

@@ -13,6 +13,7 @@
 pub mod bit_rock;
 pub mod config;
 pub mod ensemble;
+pub mod exact;
 pub mod fe;
 pub mod identify;
 pub mod integrate;
@@ -27,6 +28,7 @@ pub mod rig;
 pub mod rng;
 pub mod sde;
 pub mod simulate;
+pub mod sketch;
 pub mod stats;
 pub mod stochastic;
 pub mod study;
