@@ -15,6 +15,7 @@ mod output;
 mod plot;
 mod progress;
 mod report;
+mod shard;
 mod table;
 #[cfg(test)]
 mod test_support;

@@ -1202,6 +1202,11 @@ impl EnsembleSketch {
         }
     }
 
+    /// Values per level of its sketches.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
     /// The largest rank-error bound of any envelope quantile, as a fraction of the samples.
     pub fn rank_error_bound(&self) -> f64 {
         self.signals

@@ -5,15 +5,17 @@ use crate::figures::{self, EnsembleData};
 use crate::input::{BadInput, CaseArgs, Overrides};
 use crate::output::{OutputDir, SUMMARY, print_json, write_json};
 use crate::progress;
+use crate::shard::{self, Manifest, Part, PartWriter, ShardSpec};
 use crate::table::Table;
 use anyhow::Result;
 use clap::Args;
 use drillstring::config::{Case, ProcessSettings};
 use drillstring::ensemble::{
-    EnsembleStatistics, Envelope, Failure, MonteCarlo, SampleResult, SampleStatus,
-    ScalarStatistics, run_samples,
+    AnyProcess, EnsembleSketch, EnsembleStatistics, Envelope, Failure, MonteCarlo, SampleResult,
+    SampleStatus, ScalarStatistics, Trace, run_samples, shard_range,
 };
 use drillstring::sde::SchemeInfo;
+use drillstring::sketch::DEFAULT_SKETCH_CAPACITY;
 use drillstring::stats::{BinnedQuantiles, finite_mean, torque_speed_envelope};
 use drillstring::stochastic::{SCHEME_NAMES, SchemeChoice};
 use drillstring::units::Dimension;
@@ -62,13 +64,31 @@ pub struct McArgs {
     /// Write into DIR even if another command wrote it (its files are removed first).
     #[arg(long)]
     pub force: bool,
+    /// Run only shard K of N (K from 0): samples [⌊K n/N⌋, ⌊(K+1) n/N⌋), written to --out for
+    /// `drillstring merge`.
+    #[arg(long, value_name = "K/N", value_parser = shard::parse_spec)]
+    pub shard: Option<ShardSpec>,
+    /// Envelope quantiles from a mergeable sketch (rank error bounded, reported in
+    /// summary.json) instead of every trace: memory independent of the number of samples.
+    #[arg(long)]
+    pub envelope_sketch: bool,
 }
 
 /// Examples shown by `--help`.
 pub const EXAMPLES: &str = "Examples:
   drillstring mc --samples 200 --out mc100
   drillstring mc --process cp --wob 68 --samples 1000 --seed 7
-  drillstring mc my_case.toml --scheme modified-heun --json";
+  drillstring mc my_case.toml --scheme modified-heun --json
+  drillstring mc --samples 100000 --envelope-sketch --shard 3/8 --out shards/3";
+
+/// Completed samples per process whose traces a sketched run (`--envelope-sketch`) keeps: the
+/// realizations drawn and the torque–speed graph pool them (the first ones in index order, so
+/// the same ones for any split).
+pub const TRACED_SAMPLES: usize = 200;
+
+/// Samples run between reductions: a shard streams its samples, so its memory does not grow
+/// with their number.
+const CHUNK: u64 = 512;
 
 /// Completed samples per process whose traces are drawn (and exported) one by one: Fig 4.8b
 /// shows five realizations of A4, Fig 4.13 three; the bit-speed figures show the first.
@@ -124,6 +144,24 @@ pub struct ProcessSummary {
     pub sample_loop_wall_time_s: f64,
     /// Sample-steps per second of the sample loop.
     pub sample_steps_per_s: f64,
+    /// How the envelopes' quantiles were formed.
+    pub envelope_quantiles: EnvelopeQuantiles,
+    /// Sample ranges [start, end) missing from a `merge --partial`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub missing_samples: Vec<(u64, u64)>,
+}
+
+/// Whether the envelopes' quantiles are exact (from every trace) or sketched.
+#[derive(Debug, serde::Serialize)]
+pub struct EnvelopeQuantiles {
+    /// "exact" or "sketch".
+    pub method: &'static str,
+    /// Values per level of the sketch.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sketch_capacity: Option<usize>,
+    /// Largest rank-error bound of any envelope quantile, as a fraction of the samples (0 =
+    /// exact).
+    pub rank_error_bound: f64,
 }
 
 /// Process name and parameters for the summary.
@@ -139,7 +177,7 @@ pub struct ProcessParameters {
 
 /// Applies the flags to the case table and validates the case; a value the case rejects is
 /// reported under its flag.
-fn case_with_flags(mut table: toml::Table, args: &McArgs) -> Result<Case> {
+fn case_with_flags(mut table: toml::Table, args: &McArgs) -> Result<(Case, toml::Table)> {
     let mut flags = Overrides::default();
     let t = &mut table;
     if let Some(rpm) = &args.rpm {
@@ -208,7 +246,7 @@ fn case_with_flags(mut table: toml::Table, args: &McArgs) -> Result<Case> {
         let name = toml::Value::String(s.clone());
         flags.set(t, "scheme", s, "stochastic", "scheme", name);
     }
-    flags.case(table)
+    Ok((flags.case(table.clone())?, table))
 }
 
 /// The processes selected by `--process`.
@@ -238,6 +276,8 @@ pub struct Ensemble {
     pub deterministic_bit_speed: Vec<f64>,
     /// Mean cutting coefficient a4m of Eq (4.2), N rad.
     pub mean_cutting_coefficient: f64,
+    /// Whether the envelopes were sketched (only the first [`TRACED_SAMPLES`] traces kept).
+    pub sketched: bool,
 }
 
 /// Runs one process's ensemble with a progress bar.
@@ -247,21 +287,116 @@ pub fn run_ensemble(
     settings: &ProcessSettings,
     quiet: bool,
 ) -> Result<Ensemble> {
+    let n = case.stochastic.samples as u64;
+    let part = run_part(case, key, settings, 0..n, None, quiet, &mut |_| Ok(true))?;
+    assemble(case, key, settings, vec![part], Vec::new())
+}
+
+/// Runs samples `range` of one process in chunks, streaming each into the sketch (if any) and
+/// into `sink`, which says whether to keep it in the returned part. A sketched run keeps the
+/// traces of its first [`TRACED_SAMPLES`] completed samples only.
+#[allow(clippy::too_many_arguments)] // what to run, how to reduce it, where it goes
+pub fn run_part(
+    case: &Case,
+    key: &'static str,
+    settings: &ProcessSettings,
+    range: std::ops::Range<u64>,
+    sketch_capacity: Option<usize>,
+    quiet: bool,
+    sink: &mut dyn FnMut(&SampleResult) -> Result<bool>,
+) -> Result<Part> {
     let start = Instant::now();
     let mc = MonteCarlo::new(case, settings)?;
     for w in &mc.warnings {
         eprintln!("warning: {w}");
     }
-    let n = case.stochastic.samples as u64;
-    let bar = progress::bar(n, &format!("{key} ensemble"), "samples", quiet);
+    let bar = progress::bar(
+        range.end - range.start,
+        &format!("{key} ensemble"),
+        "samples",
+        quiet,
+    );
+    let time = mc.output_times();
+    let mut sketch = sketch_capacity.map(|c| EnsembleSketch::new(&time, c));
+    let mut samples = Vec::new();
+    let mut traced = 0;
     let loop_start = Instant::now();
-    let samples = run_samples(&mc, 0..n, &|| bar.inc(1));
+    let mut first = range.start;
+    while first < range.end {
+        let last = range.end.min(first.saturating_add(CHUNK));
+        for mut sample in run_samples(&mc, first..last, &|| bar.inc(1)) {
+            if let Some(sketch) = &mut sketch {
+                sketch.push(&sample);
+                if sample.completed() && traced < TRACED_SAMPLES {
+                    traced += 1;
+                } else {
+                    sample.trace = Trace::default();
+                }
+            }
+            if sink(&sample)? {
+                samples.push(sample);
+            }
+        }
+        first = last;
+    }
     let loop_time = loop_start.elapsed().as_secs_f64().max(1e-9);
     bar.finish_and_clear();
-    let time = mc.output_times();
-    let stats = EnsembleStatistics::new(&samples, &time);
     let (steps, _) = mc.steps();
-    let det = mc.deterministic_severity_pct;
+    Ok(Part {
+        range,
+        samples,
+        sketch,
+        time,
+        deterministic_bit_speed: mc.deterministic_bit_speed,
+        deterministic_severity_pct: mc.deterministic_severity_pct,
+        window_s: (mc.start_time, mc.start_time + case.stochastic.duration),
+        steps,
+        wall_time_s: start.elapsed().as_secs_f64(),
+        sample_loop_wall_time_s: loop_time,
+    })
+}
+
+/// One process's ensemble from its parts (one for an unsharded run, one per shard for a
+/// merge): the samples in index order, the sketches merged in range order, and the reduction —
+/// the same function of the same samples however they were split. `missing` lists the sample
+/// ranges a partial merge lacks.
+pub fn assemble(
+    case: &Case,
+    key: &'static str,
+    settings: &ProcessSettings,
+    mut parts: Vec<Part>,
+    missing: Vec<(u64, u64)>,
+) -> Result<Ensemble> {
+    let start = Instant::now();
+    parts.sort_by_key(|p| p.range.start);
+    let first = parts
+        .first()
+        .ok_or_else(|| BadInput(format!("no samples of process {key} to reduce")))?;
+    let time = first.time.clone();
+    let deterministic_bit_speed = first.deterministic_bit_speed.clone();
+    let det = first.deterministic_severity_pct;
+    let window_s = first.window_s;
+    let steps = first.steps;
+    let mut sketch: Option<EnsembleSketch> = None;
+    let (mut wall, mut loop_time) = (0.0, 0.0);
+    let mut pieces = Vec::with_capacity(parts.len());
+    for part in parts {
+        if let Some(s) = &part.sketch {
+            match &mut sketch {
+                Some(total) => total.merge(s),
+                None => sketch = Some(s.clone()),
+            }
+        }
+        wall += part.wall_time_s;
+        loop_time += part.sample_loop_wall_time_s;
+        pieces.push(part.samples);
+    }
+    let samples = drillstring::ensemble::merge(pieces);
+    let stats = match &sketch {
+        Some(s) => EnsembleStatistics::with_sketch(&samples, &time, s),
+        None => EnsembleStatistics::new(&samples, &time),
+    };
+    let n = samples.len() as u64;
     let conv = &stats.convergence;
     let mut marks: Vec<u64> = std::iter::successors(Some(10u64), |k| Some(k * 10))
         .take_while(|&k| k <= conv.len() as u64)
@@ -270,11 +405,14 @@ pub fn run_ensemble(
         marks.push(conv.len() as u64);
     }
     marks.dedup();
-    let process = mc.process.as_process();
+    let process = AnyProcess::new(settings)?;
+    let scheme = SchemeChoice::from_name(&case.stochastic.scheme)
+        .ok_or_else(|| BadInput(format!("unknown scheme \"{}\"", case.stochastic.scheme)))?;
     let parameters = match *settings {
         ProcessSettings::OrnsteinUhlenbeck { b1, b2 } => BTreeMap::from([("b1", b1), ("b2", b2)]),
         ProcessSettings::Coupled { nu1, nu2 } => BTreeMap::from([("nu1", nu1), ("nu2", nu2)]),
     };
+    let loop_time = f64::max(loop_time, 1e-9);
     let summary = ProcessSummary {
         status: "complete",
         samples: stats.samples,
@@ -293,27 +431,36 @@ pub fn run_ensemble(
         process: ProcessParameters {
             name: key,
             parameters,
-            h: process.h(),
+            h: process.as_process().h(),
         },
         seed: case.stochastic.seed,
-        scheme: mc.scheme.info(),
+        scheme: scheme.info(),
         dt_s: case.stochastic.dt,
         warmup_s: case.stochastic.warmup,
         presimulation_s: case.stochastic.presimulation,
-        window_s: (mc.start_time, mc.start_time + case.stochastic.duration),
+        window_s,
         top_speed_rpm: case.operation.top_speed * 30.0 / std::f64::consts::PI,
         weight_on_bit_n: case.operation.weight_on_bit,
-        wall_time_s: start.elapsed().as_secs_f64(),
+        wall_time_s: wall + start.elapsed().as_secs_f64(),
         sample_loop_wall_time_s: loop_time,
         sample_steps_per_s: (n * steps) as f64 / loop_time,
+        envelope_quantiles: EnvelopeQuantiles {
+            method: if sketch.is_some() { "sketch" } else { "exact" },
+            sketch_capacity: sketch.as_ref().map(EnsembleSketch::capacity),
+            rank_error_bound: sketch
+                .as_ref()
+                .map_or(0.0, EnsembleSketch::rank_error_bound),
+        },
+        missing_samples: missing,
     };
     Ok(Ensemble {
         samples,
         stats,
         summary,
         time,
-        deterministic_bit_speed: mc.deterministic_bit_speed,
+        deterministic_bit_speed,
         mean_cutting_coefficient: case.stochastic.a4m,
+        sketched: sketch.is_some(),
     })
 }
 
@@ -329,14 +476,23 @@ impl Ensemble {
 
     /// The stochastic bit–rock interaction graph over every completed sample's trace.
     fn torque_speed(&self) -> BinnedQuantiles {
+        let pooled = if self.sketched {
+            TRACED_SAMPLES
+        } else {
+            usize::MAX
+        };
         torque_speed_envelope(|| {
-            self.samples.iter().filter(|s| s.completed()).flat_map(|s| {
-                s.trace
-                    .bit_speed
-                    .iter()
-                    .zip(&s.trace.torque_on_bit)
-                    .map(|(&w, &t)| (f64::from(w), f64::from(t)))
-            })
+            self.samples
+                .iter()
+                .filter(|s| s.completed())
+                .take(pooled)
+                .flat_map(|s| {
+                    s.trace
+                        .bit_speed
+                        .iter()
+                        .zip(&s.trace.torque_on_bit)
+                        .map(|(&w, &t)| (f64::from(w), f64::from(t)))
+                })
         })
     }
 
@@ -613,20 +769,96 @@ pub fn write_outputs(dir: &OutputDir, ensembles: &[Ensemble]) -> Result<()> {
 /// What `summary.json` holds: each process's summary under its name ("ou", "cp").
 #[derive(Debug, serde::Serialize)]
 struct McSummary<'a> {
-    /// "complete" when every process's ensemble ran and every output was written.
+    /// "complete" when every process's ensemble ran and every output was written; "partial"
+    /// for a `merge --partial` with samples missing.
     status: &'static str,
     #[serde(flatten)]
     processes: BTreeMap<&'static str, &'a ProcessSummary>,
 }
 
 fn summary_map(ensembles: &[Ensemble]) -> McSummary<'_> {
+    let partial = ensembles
+        .iter()
+        .any(|e| !e.summary.missing_samples.is_empty());
     McSummary {
-        status: "complete",
+        status: if partial { "partial" } else { "complete" },
         processes: ensembles
             .iter()
             .map(|e| (e.summary.process.name, &e.summary))
             .collect(),
     }
+}
+
+/// The part file of a process in a shard folder.
+pub fn part_file(process: &str) -> String {
+    format!("part-{process}.bin")
+}
+
+/// The resolved case a shard ran, as TOML.
+pub const SHARD_CASE: &str = "case.toml";
+
+/// Runs shard `spec` of every selected process into `dir`: a part file per process (streamed,
+/// sample by sample), the resolved case, and `shard.json` last.
+fn run_shard(
+    dir: &OutputDir,
+    case: &Case,
+    table: &toml::Table,
+    spec: ShardSpec,
+    sketch: Option<usize>,
+    process: &str,
+    quiet: bool,
+) -> Result<()> {
+    let n = case.stochastic.samples as u64;
+    let range = shard_range(n, spec.index, spec.count).ok_or_else(|| {
+        BadInput(format!(
+            "--shard {}/{}: K must be below N",
+            spec.index, spec.count
+        ))
+    })?;
+    let staging = dir.stage()?;
+    let processes = selected_processes(case, process)?;
+    for (key, settings) in &processes {
+        let mut writer = PartWriter::create(&staging.join(&part_file(key)))?;
+        let part = run_part(
+            case,
+            key,
+            settings,
+            range.clone(),
+            sketch,
+            quiet,
+            &mut |s| writer.sample(s).map(|()| false),
+        )?;
+        writer.finish(&part)?;
+    }
+    let text = toml::to_string(table)?;
+    crate::table::atomic_write(&staging.join(SHARD_CASE), text.as_bytes())?;
+    let manifest = Manifest {
+        status: "complete".into(),
+        command: "mc".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        case_hash: shard::case_hash(&text),
+        seed: case.stochastic.seed,
+        items: n,
+        shard: spec.index,
+        shards: spec.count,
+        range: (range.start, range.end),
+        processes: processes.iter().map(|(k, _)| k.to_string()).collect(),
+        envelope_sketch: sketch,
+        args: shard::args_without_placement(),
+    };
+    write_json(&staging.join(shard::MANIFEST), &manifest)?;
+    staging.commit()?;
+    if !quiet {
+        println!(
+            "shard {}/{}: samples {}..{} of {n} written to {}",
+            spec.index,
+            spec.count,
+            range.start,
+            range.end,
+            dir.path().display()
+        );
+    }
+    Ok(())
 }
 
 /// Runs the command.
@@ -636,15 +868,22 @@ pub fn run(args: &McArgs) -> Result<()> {
         .as_deref()
         .map(|dir| OutputDir::prepare(dir, "mc", args.force))
         .transpose()?;
-    let case = case_with_flags(args.case.table()?, args)?;
+    let (case, table) = case_with_flags(args.case.table()?, args)?;
+    let sketch = args.envelope_sketch.then_some(DEFAULT_SKETCH_CAPACITY);
+    let quiet = args.quiet || args.json;
+    if let Some(spec) = args.shard {
+        let dir = out.as_ref().ok_or_else(|| {
+            BadInput("--shard writes a shard for `drillstring merge`: it needs --out DIR".into())
+        })?;
+        return run_shard(dir, &case, &table, spec, sketch, &args.process, quiet);
+    }
+    let n = case.stochastic.samples as u64;
     let mut ensembles = Vec::new();
     for (key, settings) in selected_processes(&case, &args.process)? {
-        ensembles.push(run_ensemble(
-            &case,
-            key,
-            &settings,
-            args.quiet || args.json,
-        )?);
+        let part = run_part(&case, key, &settings, 0..n, sketch, quiet, &mut |_| {
+            Ok(true)
+        })?;
+        ensembles.push(assemble(&case, key, &settings, vec![part], Vec::new())?);
     }
     if let Some(dir) = &out {
         write_outputs(dir, &ensembles)?;

@@ -11,6 +11,7 @@ mod grid_runner;
 mod identify;
 mod map;
 mod mc;
+mod merge;
 mod modes;
 mod rig;
 mod run;
@@ -75,6 +76,10 @@ pub enum Command {
     /// with comparison plots (Figs 3.35–3.41, 4.33–4.35).
     #[command(after_help = sweep::EXAMPLES)]
     Sweep(sweep::SweepArgs),
+    /// Merge the shards of one `mc`, `map` or `sweep` run (`--shard K/N`) into the output of
+    /// the unsharded run: checks they belong together, then writes the same files.
+    #[command(after_help = merge::EXAMPLES)]
+    Merge(merge::MergeArgs),
 }
 
 /// Runs the chosen subcommand.
@@ -90,6 +95,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Identify(args) => identify::run(&args),
         Command::Map(args) => map::run(&args),
         Command::Sweep(args) => sweep::run(&args),
+        Command::Merge(args) => merge::run(&args),
     }
 }
 

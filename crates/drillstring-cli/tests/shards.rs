@@ -1,0 +1,170 @@
+//! Shards and `drillstring merge`: the merged output of any number of shards is the unsharded
+//! run's, file for file, and shards that do not belong together are refused with exit code 2.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn drillstring(args: &[&str]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_drillstring"))
+        .args(args)
+        .output()
+        .expect("binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn ok(args: &[&str]) {
+    let (code, err) = drillstring(args);
+    assert_eq!(code, 0, "{args:?}: {err}");
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir =
+        std::env::temp_dir().join(format!("drillstring-shards-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// summary.json without the wall times (which differ between any two runs).
+fn summary_without_timing(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for process in ["ou", "cp"] {
+        if let Some(p) = v.get_mut(process).and_then(|p| p.as_object_mut()) {
+            for key in [
+                "wall_time_s",
+                "sample_loop_wall_time_s",
+                "sample_steps_per_s",
+            ] {
+                assert!(p.remove(key).is_some(), "{key}");
+            }
+        }
+    }
+    v
+}
+
+const RUN: [&str; 7] = [
+    "mc",
+    "--samples",
+    "40",
+    "--duration",
+    "5",
+    "--quiet",
+    "--force",
+];
+
+fn run_shards(root: &Path, shards: u64, extra: &[&str]) -> Vec<String> {
+    (0..shards)
+        .map(|k| {
+            let dir = root.join(format!("shard-{k}-of-{shards}"));
+            let spec = format!("{k}/{shards}");
+            let dir_text = dir.to_str().unwrap().to_string();
+            let mut args: Vec<&str> = RUN.to_vec();
+            args.extend(extra);
+            args.extend(["--shard", &spec, "--out", &dir_text]);
+            ok(&args);
+            dir_text
+        })
+        .collect()
+}
+
+#[test]
+fn merged_shards_write_the_files_of_the_unsharded_run_for_any_split() {
+    let root = scratch("split");
+    for extra in [&[][..], &["--envelope-sketch"][..]] {
+        let full = root.join("full");
+        let mut args: Vec<&str> = RUN.to_vec();
+        args.extend(extra);
+        args.extend(["--out", full.to_str().unwrap()]);
+        ok(&args);
+        for shards in [1, 2, 7] {
+            let dirs = run_shards(&root, shards, extra);
+            let merged = root.join(format!("merged-{shards}"));
+            let mut args = vec!["merge", "--quiet", "--force"];
+            args.extend(dirs.iter().map(String::as_str));
+            args.extend(["--out", merged.to_str().unwrap()]);
+            ok(&args);
+            for file in [
+                "samples.parquet",
+                "envelopes.parquet",
+                "spectra.parquet",
+                "realizations.parquet",
+                "torque_speed.parquet",
+                "bit_speed_envelope_ou.png",
+            ] {
+                let a = std::fs::read(full.join(file)).unwrap();
+                let b = std::fs::read(merged.join(file)).unwrap();
+                assert!(a == b, "{extra:?} N = {shards}: {file} differs");
+            }
+            assert_eq!(
+                summary_without_timing(&full),
+                summary_without_timing(&merged),
+                "{extra:?} N = {shards}"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn merge_refuses_shards_that_do_not_belong_together() {
+    let root = scratch("refuse");
+    let dirs = run_shards(&root, 3, &[]);
+    let out = root.join("out");
+    let out = out.to_str().unwrap();
+    let other_seed = root.join("seed-2");
+    let mut args: Vec<&str> = RUN.to_vec();
+    args.extend(["--seed", "2", "--shard", "1/3", "--out"]);
+    args.push(other_seed.to_str().unwrap());
+    ok(&args);
+    let other_seed = other_seed.to_str().unwrap();
+    let cases: [(Vec<&str>, &str); 3] = [
+        (
+            vec![&dirs[0], other_seed, &dirs[2]],
+            "seed 2 differs from 1",
+        ),
+        (vec![&dirs[0], &dirs[0], &dirs[1], &dirs[2]], "overlap"),
+        (
+            vec![&dirs[0], &dirs[2]],
+            "items 13..26 of 40 are in no shard",
+        ),
+    ];
+    for (shards, message) in cases {
+        let mut args = vec!["merge"];
+        args.extend(shards);
+        args.extend(["--out", out]);
+        let (code, err) = drillstring(&args);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(message), "{message}: {err}");
+    }
+    // A partial merge lists what is missing and does not call itself complete.
+    ok(&["merge", &dirs[0], &dirs[2], "--partial", "--out", out]);
+    let summary = std::fs::read_to_string(Path::new(out).join("summary.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&summary).unwrap();
+    assert_eq!(v["status"], "partial");
+    assert_eq!(v["ou"]["missing_samples"][0], serde_json::json!([13, 26]));
+    assert_eq!(v["ou"]["samples"], 27);
+    // A shard that did not finish is refused, naming it.
+    let manifest = Path::new(&dirs[1]).join("shard.json");
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    std::fs::write(&manifest, text.replace("\"complete\"", "\"running\"")).unwrap();
+    let (code, err) = drillstring(&["merge", &dirs[0], &dirs[1], &dirs[2], "--out", out]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(&dirs[1]) && err.contains("not \"complete\""),
+        "{err}"
+    );
+    // Other versions are refused too.
+    std::fs::write(
+        &manifest,
+        text.replace("\"version\": \"", "\"version\": \"9"),
+    )
+    .unwrap();
+    let (code, err) = drillstring(&["merge", &dirs[0], &dirs[1], &dirs[2], "--out", out]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("version"), "{err}");
+    let _ = std::fs::remove_dir_all(&root);
+}
