@@ -168,3 +168,77 @@ fn merge_refuses_shards_that_do_not_belong_together() {
     assert!(err.contains("version"), "{err}");
     let _ = std::fs::remove_dir_all(&root);
 }
+
+#[test]
+fn a_map_in_shards_merges_into_the_unsharded_map() {
+    let root = scratch("map");
+    let grid = ["map", "--wob", "60,100", "--rpm", "60:140:3", "--quiet"];
+    let full = root.join("full");
+    let mut args = grid.to_vec();
+    args.extend(["--out", full.to_str().unwrap()]);
+    ok(&args);
+    let dirs: Vec<String> = (0..4)
+        .map(|k| {
+            let dir = root
+                .join(format!("shard-{k}"))
+                .to_str()
+                .unwrap()
+                .to_string();
+            let spec = format!("{k}/4");
+            let mut args = grid.to_vec();
+            args.extend(["--shard", &spec, "--out", &dir]);
+            ok(&args);
+            dir
+        })
+        .collect();
+    let merged = root.join("merged");
+    let mut args = vec!["merge", "--quiet"];
+    args.extend(dirs.iter().map(String::as_str));
+    args.extend(["--out", merged.to_str().unwrap()]);
+    ok(&args);
+    let read = |dir: &Path, file: &str| std::fs::read(dir.join(file)).unwrap();
+    assert!(read(&full, "map.parquet") == read(&merged, "map.parquet"));
+    assert!(read(&full, "stability_map.png") == read(&merged, "stability_map.png"));
+    let summary = |dir: &Path| {
+        let mut v: serde_json::Value = serde_json::from_slice(&read(dir, "summary.json")).unwrap();
+        let o = v.as_object_mut().unwrap();
+        // How the points were obtained and how fast: the merge reuses all of them.
+        for key in [
+            "ran_now",
+            "reused",
+            "wall_time_s",
+            "points_per_s",
+            "solver_steps_per_s",
+        ] {
+            assert!(o.remove(key).is_some(), "{key}");
+        }
+        v
+    };
+    assert_eq!(summary(&full), summary(&merged));
+    // Shards of another grid do not merge with these.
+    let other = root.join("other");
+    ok(&[
+        "map",
+        "--wob",
+        "60,110",
+        "--rpm",
+        "60:140:3",
+        "--quiet",
+        "--shard",
+        "1/4",
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    let (code, err) = drillstring(&[
+        "merge",
+        &dirs[0],
+        other.to_str().unwrap(),
+        &dirs[2],
+        &dirs[3],
+        "--out",
+        root.join("x").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("case (hash)"), "{err}");
+    let _ = std::fs::remove_dir_all(&root);
+}

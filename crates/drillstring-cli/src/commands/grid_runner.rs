@@ -9,8 +9,9 @@
 
 use crate::commands::mc::run_ensemble;
 use crate::outcome::Outcome;
-use crate::output::OutputDir;
+use crate::output::{OutputDir, write_json};
 use crate::progress;
+use crate::shard::{self, Manifest, ShardSpec};
 use crate::table::atomic_write;
 use anyhow::{Context, Result};
 use drillstring::config::{Case, ProcessSettings};
@@ -94,6 +95,58 @@ pub fn run_grid(
         reused,
         wall_time_s: start.elapsed().as_secs_f64(),
     })
+}
+
+/// Runs shard `spec` of the points of a study (points [⌊K p/N⌋, ⌊(K+1) p/N⌋) of p, in grid
+/// order) into `dir/points/`, then writes `shard.json`. `drillstring merge` collects the
+/// shards' points and runs `command` again over all of them, computing none.
+#[allow(clippy::too_many_arguments)] // the study, the shard, and how to run it
+pub fn run_grid_shard(
+    dir: &OutputDir,
+    command: &str,
+    kind: &str,
+    points: &[StudyPoint],
+    spec: ShardSpec,
+    schedule: Schedule,
+    quiet: bool,
+    run: &(dyn Fn(&StudyPoint) -> Outcome + Sync),
+) -> Result<()> {
+    let items = points.len() as u64;
+    let range =
+        drillstring::ensemble::shard_range(items, spec.index, spec.count).unwrap_or(items..items);
+    let mine = &points[range.start as usize..range.end as usize];
+    run_grid(dir, kind, mine, schedule, quiet, run)?;
+    // The study is its kind and every point's case: shards of one study share this text.
+    let study: String = std::iter::once(kind.to_string())
+        .chain(points.iter().map(|p| canonical_text(&p.table)))
+        .collect();
+    let manifest = Manifest {
+        status: "complete".into(),
+        command: command.into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        case_hash: shard::case_hash(&study),
+        seed: points.first().map_or(0, |p| p.case.stochastic.seed),
+        items,
+        shard: spec.index,
+        shards: spec.count,
+        range: (range.start, range.end),
+        processes: Vec::new(),
+        envelope_sketch: None,
+        args: shard::args_without_placement(),
+    };
+    write_json(&dir.join(shard::MANIFEST), &manifest)?;
+    dir.claim_contents()?;
+    if !quiet {
+        println!(
+            "shard {}/{}: points {}..{} of {items} written to {}",
+            spec.index,
+            spec.count,
+            range.start,
+            range.end,
+            dir.path().display()
+        );
+    }
+    Ok(())
 }
 
 /// One point with its file.

@@ -2,7 +2,8 @@
 //! (Figs 3.32/3.33) or, with `--samples`, an ensemble at every point (Fig 4.31).
 
 use crate::commands::grid_runner::{
-    GridRun, STOCHASTIC_SCALARS, Schedule, deterministic_outcome, run_grid, stochastic_outcome,
+    GridRun, STOCHASTIC_SCALARS, Schedule, deterministic_outcome, run_grid, run_grid_shard,
+    stochastic_outcome,
 };
 use crate::figures;
 use crate::input::{BadInput, CaseArgs, set_key};
@@ -48,6 +49,9 @@ pub struct MapArgs {
     /// Write into DIR even if another command wrote it (its files are removed first).
     #[arg(long)]
     pub force: bool,
+    /// Run only shard K of N (K from 0) of the points, for `drillstring merge`.
+    #[arg(long, value_name = "K/N", value_parser = crate::shard::parse_spec)]
+    pub shard: Option<crate::shard::ShardSpec>,
 }
 
 /// Examples shown by `--help`.
@@ -126,7 +130,9 @@ struct MapReport {
 /// Runs the command.
 pub fn run(args: &MapArgs) -> Result<()> {
     let dir = OutputDir::prepare(&args.out, "map", args.force)?;
-    let (grid, result, report) = execute(args, &dir)?;
+    let Some((grid, result, report)) = execute(args, &dir)? else {
+        return Ok(());
+    };
     print_summary(&grid, &result, &report, &args.out, args.samples.is_some());
     Ok(())
 }
@@ -137,8 +143,9 @@ pub fn write_map(args: &MapArgs, dir: &OutputDir) -> Result<()> {
     execute(args, dir).map(|_| ())
 }
 
-/// Runs (or resumes) the map and writes its files.
-fn execute(args: &MapArgs, dir: &OutputDir) -> Result<(Grid, GridRun, MapReport)> {
+/// Runs (or resumes) the map and writes its files; with `--shard`, runs only the shard's points
+/// and writes the shard (`None`).
+fn execute(args: &MapArgs, dir: &OutputDir) -> Result<Option<(Grid, GridRun, MapReport)>> {
     let mut table = args.case.table()?;
     let stochastic = args.samples.is_some();
     if let Some(n) = args.samples {
@@ -198,6 +205,12 @@ fn execute(args: &MapArgs, dir: &OutputDir) -> Result<(Grid, GridRun, MapReport)
     };
     // summary.json marks a complete map; remove a stale one before anything else is written.
     dir.retract_summary()?;
+    if let Some(spec) = args.shard {
+        return run_grid_shard(
+            dir, "map", kind, &points, spec, schedule, args.quiet, &run_point,
+        )
+        .map(|()| None);
+    }
     let result = run_grid(dir, kind, &points, schedule, args.quiet, &run_point)?;
     let coords = grid.coordinates();
     let table = if stochastic {
@@ -219,7 +232,7 @@ fn execute(args: &MapArgs, dir: &OutputDir) -> Result<(Grid, GridRun, MapReport)
     let report = report(&grid, &result, stochastic, args.samples, window);
     dir.claim_contents()?;
     write_json(&dir.join(SUMMARY), &report)?;
-    Ok((grid, result, report))
+    Ok(Some((grid, result, report)))
 }
 
 fn report(
@@ -399,11 +412,13 @@ mod tests {
             quiet: true,
             out: out.to_path_buf(),
             force: false,
+            shard: None,
         }
     }
 
     fn execute_into(a: &MapArgs) -> Result<(Grid, GridRun, MapReport)> {
-        execute(a, &OutputDir::prepare(&a.out, "map", false)?)
+        execute(a, &OutputDir::prepare(&a.out, "map", false)?)?
+            .ok_or_else(|| anyhow::anyhow!("a shard, not a map"))
     }
 
     fn point_files(dir: &Path) -> Vec<PathBuf> {

@@ -282,6 +282,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
                 quiet: bars_off,
                 out: out_path.join("map"),
                 force: false,
+                shard: None,
             },
             &out.sub("map", "map")?,
         )

@@ -4,7 +4,7 @@
 
 use crate::commands::grid_runner::{
     DETERMINISTIC_SCALARS, GridRun, STOCHASTIC_SCALARS, Schedule, deterministic_outcome, run_grid,
-    stochastic_outcome,
+    run_grid_shard, stochastic_outcome,
 };
 use crate::figures;
 use crate::input::{BadInput, CaseArgs, set_key};
@@ -45,6 +45,9 @@ pub struct SweepArgs {
     /// Write into DIR even if another command wrote it (its files are removed first).
     #[arg(long)]
     pub force: bool,
+    /// Run only shard K of N (K from 0) of the points, for `drillstring merge`.
+    #[arg(long, value_name = "K/N", value_parser = crate::shard::parse_spec)]
+    pub shard: Option<crate::shard::ShardSpec>,
 }
 
 /// Examples shown by `--help`.
@@ -83,7 +86,9 @@ struct SweepReport {
 /// Runs the command.
 pub fn run(args: &SweepArgs) -> Result<()> {
     let dir = OutputDir::prepare(&args.out, "sweep", args.force)?;
-    let (points, result, report) = execute(args, &dir)?;
+    let Some((points, result, report)) = execute(args, &dir)? else {
+        return Ok(());
+    };
     let names: &[&str] = if args.samples.is_some() {
         &STOCHASTIC_SCALARS[..6]
     } else {
@@ -111,8 +116,12 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     Ok(())
 }
 
-/// Runs (or resumes) the sweep and writes its files.
-fn execute(args: &SweepArgs, dir: &OutputDir) -> Result<(Vec<StudyPoint>, GridRun, SweepReport)> {
+/// The points, their outcomes and the summary of a sweep.
+type Sweep = (Vec<StudyPoint>, GridRun, SweepReport);
+
+/// Runs (or resumes) the sweep and writes its files; with `--shard`, runs only the shard's
+/// points and writes the shard (`None`).
+fn execute(args: &SweepArgs, dir: &OutputDir) -> Result<Option<Sweep>> {
     let mut table = args.case.table()?;
     let stochastic = args.samples.is_some();
     if let Some(n) = args.samples {
@@ -150,6 +159,12 @@ fn execute(args: &SweepArgs, dir: &OutputDir) -> Result<(Vec<StudyPoint>, GridRu
             deterministic_outcome(&p.case, true)
         }
     };
+    if let Some(spec) = args.shard {
+        return run_grid_shard(
+            dir, "sweep", kind, &points, spec, schedule, args.quiet, &run_point,
+        )
+        .map(|()| None);
+    }
     let result = run_grid(dir, kind, &points, schedule, args.quiet, &run_point)?;
     let names: &[&str] = if stochastic {
         &STOCHASTIC_SCALARS
@@ -227,7 +242,7 @@ fn execute(args: &SweepArgs, dir: &OutputDir) -> Result<(Vec<StudyPoint>, GridRu
     };
     dir.claim_contents()?;
     write_json(&dir.join(SUMMARY), &report)?;
-    Ok((points, result, report))
+    Ok(Some((points, result, report)))
 }
 
 /// A legend label: the last part of each key (`alpha = 0.4, beta = 0.008`).
@@ -259,8 +274,9 @@ mod tests {
         }
     }
 
-    fn execute(a: &SweepArgs) -> Result<(Vec<StudyPoint>, GridRun, SweepReport)> {
-        super::execute(a, &OutputDir::prepare(&a.out, "sweep", false)?)
+    fn execute(a: &SweepArgs) -> Result<Sweep> {
+        super::execute(a, &OutputDir::prepare(&a.out, "sweep", false)?)?
+            .ok_or_else(|| anyhow::anyhow!("a shard, not a sweep"))
     }
 
     #[test]
