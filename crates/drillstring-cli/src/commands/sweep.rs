@@ -271,6 +271,7 @@ mod tests {
             quiet: true,
             out: std::env::temp_dir().join(format!("drillstring-sweep-{}", std::process::id())),
             force: false,
+            shard: None,
         }
     }
 
