@@ -190,11 +190,22 @@ pub struct MonteCarlo {
 impl MonteCarlo {
     /// Runs the deterministic warm-up and continuation once for `process`.
     pub fn new(case: &Case, process: &ProcessSettings) -> Result<MonteCarlo, EnsembleError> {
+        MonteCarlo::holding(case, process, case.stochastic.samples as u64)
+    }
+
+    /// As [`MonteCarlo::new`] for a run that holds the traces of `held` samples at once (a
+    /// streamed run or a shard holds one chunk, not the whole ensemble): the memory check is
+    /// made for those.
+    pub fn holding(
+        case: &Case,
+        process: &ProcessSettings,
+        held: u64,
+    ) -> Result<MonteCarlo, EnsembleError> {
         let process = AnyProcess::new(process)?;
         let st = &case.stochastic;
         let scheme = SchemeChoice::from_name(&st.scheme)
             .ok_or_else(|| EnsembleError::Scheme(st.scheme.clone()))?;
-        resources::check_ensemble(case, case.stochastic.samples as u64)?;
+        resources::check_ensemble(case, held)?;
         let built = Model::new(case)?;
         let mut system = built.reduced_system();
         let model = system.model().clone();

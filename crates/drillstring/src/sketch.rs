@@ -127,6 +127,9 @@ impl QuantileSketch {
         upper[0].extend(buffer.iter().skip(start).step_by(2));
         buffer.clear();
         buffer.extend(held);
+        // A merge may have grown the buffer past its capacity: give the excess back, so merged
+        // sketches stay as small as pushed ones.
+        buffer.shrink_to(self.capacity);
         lower[h] = buffer;
         self.compactions[h] += 1;
         self.rank_error_bound += 1 << h;

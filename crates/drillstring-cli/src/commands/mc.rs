@@ -88,7 +88,7 @@ pub const TRACED_SAMPLES: usize = 200;
 
 /// Samples run between reductions: a shard streams its samples, so its memory does not grow
 /// with their number.
-const CHUNK: u64 = 512;
+pub const CHUNK: u64 = 512;
 
 /// Completed samples per process whose traces are drawn (and exported) one by one: Fig 4.8b
 /// shows five realizations of A4, Fig 4.13 three; the bit-speed figures show the first.
@@ -288,13 +288,14 @@ pub fn run_ensemble(
     quiet: bool,
 ) -> Result<Ensemble> {
     let n = case.stochastic.samples as u64;
-    let part = run_part(case, key, settings, 0..n, None, quiet, &mut |_| Ok(true))?;
+    let part = run_part(case, key, settings, 0..n, None, n, quiet, &mut |_| Ok(true))?;
     assemble(case, key, settings, vec![part], Vec::new())
 }
 
 /// Runs samples `range` of one process in chunks, streaming each into the sketch (if any) and
 /// into `sink`, which says whether to keep it in the returned part. A sketched run keeps the
-/// traces of its first [`TRACED_SAMPLES`] completed samples only.
+/// traces of its first [`TRACED_SAMPLES`] completed samples only. `held` is how many samples'
+/// traces are in memory at once (checked against `resources.memory_limit`).
 #[allow(clippy::too_many_arguments)] // what to run, how to reduce it, where it goes
 pub fn run_part(
     case: &Case,
@@ -302,11 +303,12 @@ pub fn run_part(
     settings: &ProcessSettings,
     range: std::ops::Range<u64>,
     sketch_capacity: Option<usize>,
+    held: u64,
     quiet: bool,
     sink: &mut dyn FnMut(&SampleResult) -> Result<bool>,
 ) -> Result<Part> {
     let start = Instant::now();
-    let mc = MonteCarlo::new(case, settings)?;
+    let mc = MonteCarlo::holding(case, settings, held)?;
     for w in &mc.warnings {
         eprintln!("warning: {w}");
     }
@@ -819,12 +821,15 @@ fn run_shard(
     let processes = selected_processes(case, process)?;
     for (key, settings) in &processes {
         let mut writer = PartWriter::create(&staging.join(&part_file(key)))?;
+        // The shard writes each sample as it comes: one chunk is in memory at a time.
+        let held = CHUNK.min(range.end - range.start);
         let part = run_part(
             case,
             key,
             settings,
             range.clone(),
             sketch,
+            held,
             quiet,
             &mut |s| writer.sample(s).map(|()| false),
         )?;
@@ -878,11 +883,23 @@ pub fn run(args: &McArgs) -> Result<()> {
         return run_shard(dir, &case, &table, spec, sketch, &args.process, quiet);
     }
     let n = case.stochastic.samples as u64;
+    let held = if sketch.is_some() {
+        n.min(CHUNK + TRACED_SAMPLES as u64)
+    } else {
+        n
+    };
     let mut ensembles = Vec::new();
     for (key, settings) in selected_processes(&case, &args.process)? {
-        let part = run_part(&case, key, &settings, 0..n, sketch, quiet, &mut |_| {
-            Ok(true)
-        })?;
+        let part = run_part(
+            &case,
+            key,
+            &settings,
+            0..n,
+            sketch,
+            held,
+            quiet,
+            &mut |_| Ok(true),
+        )?;
         ensembles.push(assemble(&case, key, &settings, vec![part], Vec::new())?);
     }
     if let Some(dir) = &out {

@@ -13,6 +13,7 @@ use crate::shard::{self, Manifest};
 use anyhow::{Context, Result};
 use clap::{Args, FromArgMatches};
 use drillstring::config::Case;
+use drillstring::ensemble::EnsembleSketch;
 use std::path::{Path, PathBuf};
 
 /// `drillstring merge`.
@@ -171,15 +172,28 @@ fn merge_mc(args: &MergeArgs, shards: &[Shard], missing: Missing) -> Result<()> 
         .with_context(|| format!("cannot read {}", case_path.display()))?;
     let case = Case::from_toml(&text)?;
     let sketched = shards[0].manifest.envelope_sketch.is_some();
+    // Exact envelopes need every trace in memory; sketched ones the first TRACED_SAMPLES.
+    let covered: u64 = shards
+        .iter()
+        .map(|s| s.manifest.range.1 - s.manifest.range.0)
+        .sum();
+    let held = if sketched {
+        covered.min(mc::TRACED_SAMPLES as u64 + mc::CHUNK)
+    } else {
+        covered
+    };
+    drillstring::resources::check_ensemble(&case, held)?;
     let mut ensembles = Vec::new();
     for name in &shards[0].manifest.processes {
         for (key, settings) in mc::selected_processes(&case, name)? {
             let mut traced = 0;
             let mut parts = Vec::with_capacity(shards.len());
+            // Each shard's sketch is merged as it is read, so one is in memory besides the total.
+            let mut sketch: Option<EnsembleSketch> = None;
             for s in shards {
                 // A sketched merge keeps the traces of the first TRACED_SAMPLES completed
                 // samples of the whole run: the shards come in range order.
-                let part = shard::read_part(&s.dir.join(mc::part_file(key)), &mut |sample| {
+                let mut part = shard::read_part(&s.dir.join(mc::part_file(key)), &mut |sample| {
                     if sketched && sample.completed() && !sample.trace.bit_speed.is_empty() {
                         if traced < mc::TRACED_SAMPLES {
                             traced += 1;
@@ -189,7 +203,16 @@ fn merge_mc(args: &MergeArgs, shards: &[Shard], missing: Missing) -> Result<()> 
                     }
                     true
                 })?;
+                if let Some(part_sketch) = part.sketch.take() {
+                    match &mut sketch {
+                        Some(total) => total.merge(&part_sketch),
+                        None => sketch = Some(part_sketch),
+                    }
+                }
                 parts.push(part);
+            }
+            if let Some(first) = parts.first_mut() {
+                first.sketch = sketch;
             }
             ensembles.push(mc::assemble(&case, key, &settings, parts, missing.clone())?);
         }
