@@ -27,6 +27,7 @@ pub mod rig;
 pub mod rng;
 pub mod sde;
 pub mod simulate;
+pub mod stability;
 pub mod stats;
 pub mod stochastic;
 pub mod study;

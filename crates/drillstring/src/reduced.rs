@@ -14,7 +14,8 @@
 //! caller, which evaluates it at [`ReducedModel::bit_motion`].
 
 use crate::bit_rock::{BitLoad, BitLoadJacobian, BitMotion};
-use crate::modal::Decoupled;
+use crate::modal::{Decoupled, ReducedBasis};
+use nalgebra::DMatrix;
 
 /// A real block of A: a 2×2 matrix acting on two consecutive state entries, or a 1×1 one.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -85,9 +86,16 @@ pub struct ReducedModel {
     pub top_torque: Readout,
     /// Elastic torque transmitted by the top element, (K_e u) at θ_top, N m.
     pub string_torque: Readout,
-    /// The state of the reduced coordinates q = X η of Eq (3.42) for a state ξ: the column of
-    /// generalized displacement j is `displacement[j]`.
-    pub displacement: Vec<Vec<f64>>,
+    /// FE degrees of freedom (full-model indices) whose displacements [`Self::dof_displacement`]
+    /// gives.
+    pub dofs: Vec<usize>,
+    /// Displacement of each DOF of [`Self::dofs`] for a state ξ: u = U ξ (rows: DOFs).
+    pub dof_displacement: DMatrix<f64>,
+    /// The state of the whole string rotating rigidly at 1 rad/s with no twist.
+    pub uniform_rotation: Vec<f64>,
+    /// The state of the whole string translating rigidly at 1 m/s (zero when the bit is
+    /// axially locked).
+    pub uniform_translation: Vec<f64>,
 }
 
 impl ReducedModel {
@@ -102,12 +110,29 @@ impl ReducedModel {
     }
 
     /// The model of Eq (3.42) with the top speed Ω prescribed (Eq 3.35), in the decoupled modal
-    /// coordinates of `d`: one [`Block::Pair`] per mode, state (η, η̇).
-    pub fn prescribed_speed(d: &Decoupled, top_speed: f64, top_self: (f64, f64)) -> ReducedModel {
+    /// coordinates of `d`: one [`Block::Pair`] per mode, state (η, η̇). `basis` and `dofs` (the
+    /// constrained DOFs it spans) map the state back to the FE displacements.
+    pub fn prescribed_speed(
+        d: &Decoupled,
+        basis: &ReducedBasis,
+        dofs: &[usize],
+        top_speed: f64,
+        top_self: (f64, f64),
+    ) -> ReducedModel {
         let n = d.len();
         let pairs = |f: &dyn Fn(usize) -> [f64; 2]| -> Vec<f64> { (0..n).flat_map(f).collect() };
         let om = top_speed;
         let (top_self_damping, top_self_stiffness) = top_self;
+        // φ_rt and φ_ra are the basis's first two columns with unit entries, so uniform speeds
+        // are exactly the first two reduced coordinates; ξ = (η, η̇) with η̇ = X⁻¹ q̇.
+        let uniform = |coordinate: usize| -> Vec<f64> {
+            let mut qdot = vec![0.0; n];
+            qdot[coordinate] = 1.0;
+            d.from_reduced(&qdot)
+                .into_iter()
+                .flat_map(|v| [0.0, v])
+                .collect()
+        };
         ReducedModel {
             blocks: (0..n)
                 .map(|i| Block::Pair([[0.0, 1.0], [-d.stiffness[i], -d.damping[i]]]))
@@ -140,10 +165,43 @@ impl ReducedModel {
                 slope: top_self_stiffness * om,
                 ..Readout::default()
             },
-            displacement: (0..d.x.nrows())
-                .map(|j| pairs(&|i| [d.x[(j, i)], 0.0]))
-                .collect(),
+            uniform_rotation: uniform(0),
+            uniform_translation: if d.bit_axial.iter().any(|&b| b != 0.0) {
+                uniform(1)
+            } else {
+                vec![0.0; 2 * n]
+            },
+            dofs: dofs.to_vec(),
+            dof_displacement: {
+                let shapes = &basis.phi * &d.x;
+                DMatrix::from_fn(shapes.nrows(), 2 * n, |r, c| {
+                    if c % 2 == 0 { shapes[(r, c / 2)] } else { 0.0 }
+                })
+            },
         }
+    }
+
+    /// The matrix A of the blocks, dense.
+    pub fn block_matrix(&self) -> DMatrix<f64> {
+        let mut a = DMatrix::zeros(self.len(), self.len());
+        let mut k = 0;
+        for block in &self.blocks {
+            match block {
+                Block::Pair(m) => {
+                    for r in 0..2 {
+                        for c in 0..2 {
+                            a[(k + r, k + c)] = m[r][c];
+                        }
+                    }
+                    k += 2;
+                }
+                Block::Single(m) => {
+                    a[(k, k)] = *m;
+                    k += 1;
+                }
+            }
+        }
+        a
     }
 
     /// The bit motion at state `x`.

@@ -14,6 +14,7 @@ use crate::integrate::{
 };
 use crate::linalg::Singular;
 use crate::modal::{Constrained, Decoupled, ModalAnalysis, ModalError, ReducedBasis};
+use crate::reduced::ReducedModel;
 use crate::resources::{self, MemoryError};
 use crate::stats;
 use crate::system::{DrillString, FullSystem, Observation, ReducedSystem};
@@ -110,8 +111,8 @@ pub struct Model {
     pub modes: ModalAnalysis,
     /// The reduced basis with the case's n_TM, n_AM.
     pub basis: ReducedBasis,
-    /// The reduced model in its own modal coordinates.
-    pub decoupled: Decoupled,
+    /// The reduced model of Eq (3.42) in block-diagonal form.
+    pub reduced: ReducedModel,
     /// The bit–rock law at the case's W̄ob.
     pub law: Box<dyn BitRockLaw>,
     /// States outside the model's validity that this case reaches.
@@ -140,6 +141,13 @@ impl Model {
             constrained.free.iter().map(|&r| fe.mass[(r, top)]),
         );
         let decoupled = Decoupled::new(&basis, &top_mass, fe.rayleigh.alpha, fe.rayleigh.beta)?;
+        let reduced = ReducedModel::prescribed_speed(
+            &decoupled,
+            &basis,
+            &constrained.free,
+            case.operation.top_speed,
+            (fe.damping[(top, top)], fe.stiffness[(top, top)]),
+        );
         let warnings = warnings(case, &prestress, law.as_ref());
         Ok(Model {
             case: case.clone(),
@@ -148,7 +156,7 @@ impl Model {
             constrained,
             modes,
             basis,
-            decoupled,
+            reduced,
             law,
             warnings,
         })
@@ -156,12 +164,7 @@ impl Model {
 
     /// The reduced system of Eq (3.42) with this model's law.
     pub fn reduced_system(&self) -> ReducedSystem<'_, dyn BitRockLaw> {
-        ReducedSystem::new(
-            &self.fe,
-            self.decoupled.clone(),
-            self.case.operation.top_speed,
-            self.law.as_ref(),
-        )
+        ReducedSystem::new(self.reduced.clone(), self.law.as_ref())
     }
 
     /// The full FE system, with K_g when the case asks for it.
@@ -248,6 +251,8 @@ pub struct Simulation {
     pub method: &'static str,
     /// The model's final state.
     pub final_state: Vec<f64>,
+    /// The time of the final state, s.
+    pub final_time: f64,
     /// Which model was integrated.
     pub model_kind: ModelKind,
 }
@@ -258,18 +263,35 @@ pub fn simulate(
     model: &Model,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Simulation, SimulationError> {
+    simulate_from(model, None, model.case.simulation.duration, progress)
+}
+
+/// Integrates the case's model for `duration` seconds from `start` — a time and a state of this
+/// model, e.g. another run's end ([`Simulation::final_time`], [`Simulation::final_state`]) — or
+/// from the initial state of Section 3.6 at t = 0 when `start` is `None`. This is how a
+/// quasi-static sweep carries one operating point's motion into the next.
+pub fn simulate_from(
+    model: &Model,
+    start: Option<(f64, &[f64])>,
+    duration: f64,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Simulation, SimulationError> {
     let case = &model.case;
-    resources::check_simulation(case)?;
+    let mut timed = case.clone();
+    timed.simulation.duration = duration;
+    resources::check_simulation(&timed)?;
     Ok(match case.model.kind {
         ModelKind::Reduced => run(
             &mut model.reduced_system(),
             case,
+            (start, duration),
             ModelKind::Reduced,
             progress,
         )?,
         ModelKind::Full => run(
             &mut FirstOrder::new(model.full_system()?),
             case,
+            (start, duration),
             ModelKind::Full,
             progress,
         )?,
@@ -289,18 +311,26 @@ pub fn tolerances(case: &Case) -> Tolerances {
 fn run<S: DrillString + ?Sized>(
     system: &mut S,
     case: &Case,
+    (start, duration): (Option<(f64, &[f64])>, f64),
     kind: ModelKind,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Simulation, IntegrationError> {
-    let y0 = system.initial_state(case.operation.initial_axial_speed);
+    let initial;
+    let (t0, y0) = match start {
+        Some((t0, y0)) => (t0, y0),
+        None => {
+            initial = system.initial_state(case.operation.initial_axial_speed);
+            (0.0, &initial[..])
+        }
+    };
     let dt = case.simulation.output_interval;
-    let capacity = (case.simulation.duration / dt).ceil() as usize + 2;
+    let capacity = (duration / dt).ceil() as usize + 2;
     let mut records: Vec<(f64, Vec<f64>)> = Vec::with_capacity(capacity);
     let span = StateSpan {
-        t0: 0.0,
-        t_end: case.simulation.duration,
+        t0,
+        t_end: t0 + duration,
         dt_out: dt,
-        y0: &y0,
+        y0,
     };
     let end = solve(system, span, &tolerances(case), &mut |t, y| {
         records.push((t, y.to_vec()));
@@ -312,6 +342,7 @@ fn run<S: DrillString + ?Sized>(
         observations,
         stats: end.stats,
         method: METHOD_NAME,
+        final_time: t0 + duration,
         final_state: end.y,
         model_kind: kind,
     })

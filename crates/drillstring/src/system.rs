@@ -11,7 +11,7 @@ use crate::bit_rock::{BitLoad, BitLoadJacobian, BitMotion, BitRockLaw};
 use crate::fe::{FeModel, torsion_dof};
 use crate::integrate::{FirstOrder, OdeSystem, SecondOrderSystem};
 use crate::linalg::{BandLu, Singular};
-use crate::modal::{Constrained, Decoupled};
+use crate::modal::Constrained;
 use crate::reduced::{Iteration, ReducedModel};
 use nalgebra::DMatrix;
 
@@ -52,13 +52,12 @@ pub trait DrillString: OdeSystem {
     fn set_cutting_factor(&mut self, factor: f64);
 }
 
-/// The reduced-order model, Eq (3.42), integrated in its decoupled modal coordinates
-/// ([`ReducedModel::prescribed_speed`]): the iteration matrix is block-diagonal plus the rank-2
-/// bit terms and is solved by the Sherman–Morrison–Woodbury formula in O(n).
+/// The reduced-order model, Eq (3.42), integrated in the block-diagonal coordinates of
+/// [`ReducedModel`]: the iteration matrix is block-diagonal plus the rank-2 bit terms and is
+/// solved by the Sherman–Morrison–Woodbury formula in O(n).
 #[derive(Debug)]
 pub struct ReducedSystem<'a, L: BitRockLaw + ?Sized> {
     model: ReducedModel,
-    decoupled: Decoupled,
     law: &'a L,
     cutting_factor: f64,
     iteration: Iteration,
@@ -66,20 +65,12 @@ pub struct ReducedSystem<'a, L: BitRockLaw + ?Sized> {
 }
 
 impl<'a, L: BitRockLaw + ?Sized> ReducedSystem<'a, L> {
-    /// Builds Eq (3.42) in the decoupled coordinates `decoupled`; `fe` supplies the top
-    /// element's own terms of the top torque.
-    pub fn new(fe: &FeModel, decoupled: Decoupled, top_speed: f64, law: &'a L) -> Self {
-        let top = torsion_dof(0);
-        let model = ReducedModel::prescribed_speed(
-            &decoupled,
-            top_speed,
-            (fe.damping[(top, top)], fe.stiffness[(top, top)]),
-        );
+    /// The reduced model `model` with the law `law` at the bit.
+    pub fn new(model: ReducedModel, law: &'a L) -> Self {
         ReducedSystem {
             iteration: Iteration::new(&model),
             rate: vec![0.0; model.len()],
             model,
-            decoupled,
             law,
             cutting_factor: 1.0,
         }
@@ -141,19 +132,17 @@ impl<L: BitRockLaw + ?Sized> OdeSystem for ReducedSystem<'_, L> {
 
 impl<L: BitRockLaw + ?Sized> DrillString for ReducedSystem<'_, L> {
     fn initial_state(&self, initial_axial_speed: f64) -> Vec<f64> {
-        // In the reduced coordinates φ_rt and φ_ra are the uniform rotation and translation with
-        // unit entries, so uniform speeds are exactly their first two coordinates.
-        let d = &self.decoupled;
-        let n = d.len();
-        let mut qdot = vec![0.0; n];
-        qdot[0] = self.model.top_speed.value(0.0, &[], &[]);
-        let axially_free = d.bit_axial.iter().any(|&b| b != 0.0);
-        if axially_free && !self.law.axially_locked() && n > 1 {
-            qdot[1] = initial_axial_speed;
-        }
-        d.from_reduced(&qdot)
-            .into_iter()
-            .flat_map(|v| [0.0, v])
+        let m = &self.model;
+        let axial = if self.law.axially_locked() {
+            0.0
+        } else {
+            initial_axial_speed
+        };
+        let top_speed = m.top_speed.value(0.0, &[], &[]);
+        m.uniform_rotation
+            .iter()
+            .zip(&m.uniform_translation)
+            .map(|(r, a)| top_speed * r + axial * a)
             .collect()
     }
 

@@ -191,23 +191,119 @@ pub trait BitRockLaw: Send + Sync + std::fmt::Debug {
     /// The classical TOB-versus-bit-speed curve (Fig 3.4): the torque at angular speed `w` when
     /// the total weight on bit equals W̄ob (f_bit = 0), solving f_bit(u̇, w) = 0 for u̇.
     fn torque_at_nominal_weight(&self, w: f64) -> f64 {
+        let motion = self.nominal_weight_motion(w);
+        self.load(&motion, 1.0).torque
+    }
+
+    /// The bit motion at angular speed `w` with the total weight on bit equal to W̄ob
+    /// (f_bit(u̇, w) = 0 solved for u̇; u̇ = 0 if the force does not depend on u̇).
+    fn nominal_weight_motion(&self, w: f64) -> BitMotion {
+        self.axial_balance(w, 0.0)
+    }
+
+    /// The bit motion at angular speed `w` whose axial speed u̇ balances the axial force against
+    /// a linear drag: f_bit(u̇, w) + `drag` u̇ = 0, by Newton's method from u̇ = 0 (u̇ stays 0 if
+    /// the force does not depend on u̇).
+    fn axial_balance(&self, w: f64, drag: f64) -> BitMotion {
         let mut motion = BitMotion {
             angular_speed: w,
             ..BitMotion::default()
         };
         for _ in 0..50 {
             let (load, jac) = self.load_and_jacobian(&motion, 1.0);
-            if jac.force_axial_speed == 0.0 || !jac.force_axial_speed.is_finite() {
+            let slope = jac.force_axial_speed + drag;
+            if jac.force_axial_speed == 0.0 || slope == 0.0 || !slope.is_finite() {
                 break;
             }
-            let step = load.axial_force / jac.force_axial_speed;
+            let step = (load.axial_force + drag * motion.axial_speed) / slope;
             motion.axial_speed -= step;
             if step.abs() <= 1e-15 * motion.axial_speed.abs().max(1e-12) {
                 break;
             }
         }
-        self.load(&motion, 1.0).torque
+        motion
     }
+
+    /// Steady drilling at top speed `speed` (SPEC §8): the bit turning at `speed` and advancing
+    /// at the constant axial speed u̇ at which the rock's axial force balances the string's
+    /// axial drag, f_bit(u̇, Ω) + `axial_drag` u̇ = 0 (`axial_drag` is the damping force of the
+    /// whole string translating at 1 m/s; 0 gives SPEC §8's f_bit = 0), or why there is none. A
+    /// law whose load depends on the bit angle (model 2's f(θ)) has a periodic steady motion,
+    /// not an equilibrium of the rotating frame.
+    fn steady_drilling(&self, speed: f64, axial_drag: f64) -> Result<BitMotion, NoSteadyState> {
+        let motion = self.axial_balance(speed, axial_drag);
+        let (load, jac) = self.load_and_jacobian(&motion, 1.0);
+        let turned = |angle: f64| self.load(&BitMotion { angle, ..motion }, 1.0);
+        let locked = self.axially_locked();
+        if [1.0, 2.5]
+            .into_iter()
+            .map(turned)
+            .any(|l| l.torque != load.torque || (!locked && l.axial_force != load.axial_force))
+        {
+            return Err(NoSteadyState::AngleDependent { law: self.name() });
+        }
+        if !locked {
+            if jac.force_axial_speed == 0.0 {
+                return Err(NoSteadyState::NoAxialBalance { law: self.name() });
+            }
+            let residual = load.axial_force + axial_drag * motion.axial_speed;
+            let balanced = residual.abs() <= 1e-9 * self.nominal_weight_on_bit().max(1.0);
+            if !balanced || motion.axial_speed <= 0.0 {
+                return Err(NoSteadyState::NoPenetration {
+                    axial_speed: motion.axial_speed,
+                });
+            }
+        }
+        Ok(motion)
+    }
+
+    /// The law linearized about a steady motion: its Jacobian there, and for a law with memory
+    /// the Jacobians with respect to delayed states ([`LawLinearization`]). The default is the
+    /// memoryless law's Jacobian.
+    fn linearization(&self, steady: &BitMotion, cutting_factor: f64) -> LawLinearization {
+        LawLinearization {
+            current: self.load_and_jacobian(steady, cutting_factor).1,
+            delayed: Vec::new(),
+        }
+    }
+}
+
+/// A bit–rock law linearized about steady drilling: δF(t) = J₀ δs(t) + Σ_k J_k δs(t − τ_k).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LawLinearization {
+    /// Jacobian with respect to the current bit motion.
+    pub current: BitLoadJacobian,
+    /// (τ_k, J_k): Jacobians with respect to the bit motion τ_k seconds ago.
+    pub delayed: Vec<(f64, BitLoadJacobian)>,
+}
+
+/// Why a law has no steady drilling state at an operating point.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum NoSteadyState {
+    /// The load depends on the bit angle.
+    #[error(
+        "the {law} law depends on the bit angle: its steady motion is periodic, not an \
+         equilibrium, so it has no linear stability in this sense"
+    )]
+    AngleDependent {
+        /// The law.
+        law: &'static str,
+    },
+    /// The axial force does not depend on the axial speed.
+    #[error("the {law} law has no axial force balance that fixes a rate of penetration")]
+    NoAxialBalance {
+        /// The law.
+        law: &'static str,
+    },
+    /// f_bit = 0 needs a non-positive axial speed: the bit does not drill at this W̄ob.
+    #[error(
+        "the bit does not drill at this weight on bit and speed: f_bit = 0 needs an axial speed \
+         of {axial_speed:.3e} m/s (W̄ob below the law's threshold)"
+    )]
+    NoPenetration {
+        /// The axial speed that balances the force, m/s.
+        axial_speed: f64,
+    },
 }
 
 /// Builds the configured law for the weight on bit `weight_on_bit` (N).
