@@ -29,6 +29,7 @@ pub mod rng;
 pub mod sde;
 pub mod simulate;
 pub mod sketch;
+pub mod stability;
 pub mod stats;
 pub mod stochastic;
 pub mod study;
