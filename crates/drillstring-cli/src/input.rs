@@ -31,6 +31,9 @@ pub fn is_bad_input(err: &anyhow::Error) -> bool {
                 .is_some_and(SimulationError::is_bad_input)
             || e.downcast_ref::<EnsembleError>()
                 .is_some_and(EnsembleError::is_bad_input)
+            || e.is::<drillstring::stability::StabilityError>()
+            || e.downcast_ref::<drillstring::stability::BranchError>()
+                .is_some_and(drillstring::stability::BranchError::is_bad_input)
     })
 }
 

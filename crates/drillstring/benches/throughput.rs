@@ -65,6 +65,37 @@ fn main() {
         deterministic(full, "[model]\nkind = \"full\"", repeats.min(3));
     }
 
+    let stability = "stability, 25 speeds × 100 W̄ob";
+    if selected(stability) {
+        let model = Model::new(&Case::default()).expect("default case");
+        let speeds: Vec<f64> = (0..25)
+            .map(|i| (40.0 + 5.0 * i as f64) * std::f64::consts::PI / 30.0)
+            .collect();
+        let mut times = Vec::new();
+        let mut eigenproblems = 0;
+        for _ in 0..repeats {
+            let start = Instant::now();
+            let scans = drillstring::stability::scan_weight_on_bit(
+                &model,
+                drillstring::config::ModelKind::Reduced,
+                &speeds,
+                None,
+            )
+            .expect("stability scan");
+            times.push(start.elapsed().as_secs_f64());
+            eigenproblems = scans
+                .iter()
+                .map(|s| s.scan.points.len() + 20 * s.scan.crossings.len())
+                .sum::<usize>();
+        }
+        times.sort_by(f64::total_cmp);
+        let median = times[times.len() / 2];
+        println!(
+            "{stability:<34} {median:>8.3} s (median of {repeats})  ≈ {eigenproblems} reduced \
+             spectra + 50 full-model checks"
+        );
+    }
+
     let samples = env_u64("DRILLSTRING_BENCH_SAMPLES", 1000);
     for process in ["ou", "cp"] {
         if !selected(&format!("Monte Carlo {process}")) {

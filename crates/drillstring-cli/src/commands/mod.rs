@@ -15,6 +15,7 @@ mod modes;
 mod rig;
 mod run;
 mod simulate;
+mod stability;
 mod sweep;
 mod verify;
 
@@ -71,6 +72,11 @@ pub enum Command {
     /// an ensemble at every point (Fig 4.31). Rerun into the same --out to resume.
     #[command(after_help = map::EXAMPLES)]
     Map(map::MapArgs),
+    /// Linear stability of steady drilling: the Hopf threshold W̄ob_crit(Ω) of the onset of
+    /// stick-slip, every crossing with its mode, Ω_crit(W̄ob), and with --branch the hysteresis
+    /// of quasi-static sweeps.
+    #[command(after_help = stability::EXAMPLES)]
+    Stability(stability::StabilityArgs),
     /// Parameter sweep: the case for each value (or the product of values) of any config keys,
     /// with comparison plots (Figs 3.35–3.41, 4.33–4.35).
     #[command(after_help = sweep::EXAMPLES)]
@@ -89,6 +95,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Rig(args) => rig::run(&args),
         Command::Identify(args) => identify::run(&args),
         Command::Map(args) => map::run(&args),
+        Command::Stability(args) => stability::run(&args),
         Command::Sweep(args) => sweep::run(&args),
     }
 }
@@ -106,7 +113,15 @@ mod tests {
     #[test]
     fn every_command_takes_its_case_positionally_or_as_config() {
         for command in [
-            "run", "modes", "simulate", "mc", "verify", "map", "sweep", "rig",
+            "run",
+            "modes",
+            "simulate",
+            "mc",
+            "verify",
+            "map",
+            "sweep",
+            "rig",
+            "stability",
         ] {
             let mut args = vec!["drillstring", command, "case.toml"];
             if command == "sweep" {

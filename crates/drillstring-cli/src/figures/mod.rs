@@ -11,6 +11,7 @@ mod ensemble;
 mod identify;
 mod modes;
 mod simulation;
+mod stability;
 mod study;
 mod style;
 
@@ -18,4 +19,7 @@ pub use ensemble::{EnsembleData, render_ensemble_figures};
 pub use identify::{FittedProcess, IdentifyFigures, render_identify_figures};
 pub use modes::{ModalResults, render_modal_figures};
 pub use simulation::render_simulation_figures;
+pub use stability::{
+    BranchFigure, GrowthRates, HopfCurve, render_branch, render_growth_rates, render_hopf_curve,
+};
 pub use study::{MapData, SweepData, render_map_figures, render_sweep_figures};
