@@ -193,6 +193,9 @@ pub struct Heatmap {
     /// Draws the iso-line `z = level` (marching squares on the cell centres) and marks it on the
     /// colour bar.
     pub contour_level: Option<f64>,
+    /// A curve drawn over the map in data units (red, cased in black), e.g. a threshold computed
+    /// otherwise than from z; a NaN point breaks it.
+    pub overlay: Vec<(f64, f64)>,
 }
 
 /// Nominal size of a heatmap in px.
@@ -1952,6 +1955,20 @@ fn draw_heatmap<DB: DrawingBackend>(
             draw_cased_line(root, pixels, px)?;
         }
     }
+    for piece in h
+        .overlay
+        .split(|(x, y)| !(x.is_finite() && y.is_finite()))
+        .filter(|p| p.len() >= 2)
+    {
+        let pixels: Vec<(i32, i32)> = piece.iter().copied().map(to_px).collect();
+        root.draw(&PathElement::new(
+            pixels.clone(),
+            BLACK.stroke_width(px.u(5.0)),
+        ))
+        .map_err(drawing_error)?;
+        root.draw(&PathElement::new(pixels, RED.stroke_width(px.u(3.0))))
+            .map_err(drawing_error)?;
+    }
     let (xs, ys) = chart.plotting_area().get_pixel_range();
     root.draw(&Rectangle::new(
         [(xs.start, ys.start), (xs.end - 1, ys.end - 1)],
@@ -2203,6 +2220,7 @@ mod tests {
             y,
             z,
             contour_level: Some(50.0),
+            overlay: vec![(1.0, 2.0), (f64::NAN, 3.0), (2.0, 3.0), (3.0, 3.5)],
         };
         let paths = render_heatmap(&heatmap, &dir, "map").expect("render heatmap");
         let png = std::fs::read(&paths[0]).expect("read png");

@@ -121,6 +121,12 @@ struct MapReport {
     severe_kn: Vec<Option<f64>>,
     /// The severe level of §3.6.4 (the map's contour), %.
     severe_pct: f64,
+    /// Per Ω of `rpm`: the linear Hopf threshold W̄ob_crit of `drillstring stability` (kN,
+    /// null when none lies between the law's threshold and the bottom section's weight).
+    linear_threshold_kn: Vec<Option<f64>>,
+    /// Why the linear threshold is missing, when the case has no linear analysis.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    linear_threshold_note: Option<String>,
 }
 
 /// Runs the command.
@@ -206,6 +212,7 @@ fn execute(args: &MapArgs, dir: &OutputDir) -> Result<(Grid, GridRun, MapReport)
         deterministic_table(&coords, &result.outcomes)?
     };
     table.write_parquet(&dir.join("map.parquet"))?;
+    let threshold = linear_threshold(points.first().map(|p| &p.case), &rad_s);
     figures::render_map_figures(
         &figures::MapData {
             processes: &grid.processes,
@@ -213,13 +220,36 @@ fn execute(args: &MapArgs, dir: &OutputDir) -> Result<(Grid, GridRun, MapReport)
             rpm: &grid.rpm,
             outcomes: &result.outcomes,
             stochastic,
+            threshold_kn: &threshold
+                .as_ref()
+                .map_or(vec![None; rad_s.len()], |t| t.clone()),
         },
         dir.path(),
     )?;
-    let report = report(&grid, &result, stochastic, args.samples, window);
+    let mut report = report(&grid, &result, stochastic, args.samples, window);
+    match threshold {
+        Ok(t) => report.linear_threshold_kn = t,
+        Err(why) => report.linear_threshold_note = Some(why),
+    }
     dir.claim_contents()?;
     write_json(&dir.join(SUMMARY), &report)?;
     Ok((grid, result, report))
+}
+
+/// The linear Hopf threshold W̄ob_crit (kN) at each top speed (rad/s) of the map, from the
+/// map's case; why there is none when the case has no linear analysis.
+fn linear_threshold(
+    case: Option<&drillstring::config::Case>,
+    speeds: &[f64],
+) -> std::result::Result<Vec<Option<f64>>, String> {
+    let case = case.ok_or_else(|| "the map has no points".to_string())?;
+    let model = drillstring::simulate::Model::new(case).map_err(|e| e.to_string())?;
+    let scans = drillstring::stability::scan_weight_on_bit(&model, case.model.kind, speeds, None)
+        .map_err(|e| e.to_string())?;
+    Ok(scans
+        .iter()
+        .map(|s| s.scan.onset().map(|c| c.at / 1e3))
+        .collect())
 }
 
 fn report(
@@ -296,6 +326,8 @@ fn report(
                 .collect()
         },
         severe_pct: SEVERE_STICK_SLIP_PCT,
+        linear_threshold_kn: Vec::new(),
+        linear_threshold_note: None,
     }
 }
 

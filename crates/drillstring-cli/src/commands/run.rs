@@ -7,6 +7,7 @@
 //! itself is the subcommands' functions, so `run` and the subcommands cannot drift apart.
 
 use crate::commands::map::{self, MapArgs};
+use crate::commands::stability::{self, StabilityArgs};
 use crate::commands::{mc, modes, simulate};
 use crate::input::{BadInput, CaseArgs, set_key};
 use crate::output::{OutputDir, write_json};
@@ -71,6 +72,8 @@ struct Plan {
     /// WOB and Ω grids of the map (kN, RPM), as `drillstring map` takes them.
     map: (&'static str, &'static str),
     model_checks: bool,
+    /// W̄ob grid (kN) of the quasi-static sweeps at the case's Ω; none with `--quick`.
+    branch: Option<&'static str>,
 }
 
 impl Plan {
@@ -92,6 +95,9 @@ impl Plan {
             stochastic_duration: args.quick.then_some(QUICK_STOCHASTIC_DURATION_S),
             map,
             model_checks: !args.quick,
+            // 2 kN steps on either side of the onset (69.7 kN at 95.5 RPM), none within 0.7 kN
+            // of it, where 500 s runs have not settled: the jump or the gradual growth shows.
+            branch: (!args.quick).then_some("61:79:10"),
         }
     }
 }
@@ -137,10 +143,10 @@ fn kn(wob_kn: f64) -> String {
     format!("{wob_kn}kN")
 }
 
-/// The number of steps of a plan: modes, the deterministic runs, the map, the ensembles and
-/// the report.
+/// The number of steps of a plan: modes, the deterministic runs, the map, the linear
+/// stability, the ensembles and the report.
 fn planned_steps(deterministic_runs: usize) -> usize {
-    1 + deterministic_runs + 1 + STOCHASTIC_WOB_KN.len() + 1
+    1 + deterministic_runs + 2 + STOCHASTIC_WOB_KN.len() + 1
 }
 
 /// Samples an ensemble's sample loop runs side by side: lock-step batches of the default
@@ -295,6 +301,40 @@ pub fn run(args: &RunArgs) -> Result<()> {
             "drillstring map{config_flag} --wob {map_wob} --rpm {map_rpm} --out {}",
             regenerate_dir("map")
         ),
+    });
+
+    steps.run("linear stability (Hopf curve, sweeps)", || {
+        stability::write_stability(
+            &StabilityArgs {
+                case: args.case.clone(),
+                rpm: stability::DEFAULT_RPM.into(),
+                wob: plan.branch.map(Into::into),
+                model: None,
+                branch: plan.branch.is_some(),
+                duration: 500.0,
+                window: 100.0,
+                json: bars_off,
+                out: None,
+                force: false,
+            },
+            &out.sub("stability", "stability")?,
+        )
+    })?;
+    studies.push(StudyRecord {
+        folder: "stability".into(),
+        kind: "stability".into(),
+        weight_on_bit_kn: None,
+        model: None,
+        command: match plan.branch {
+            Some(w) => format!(
+                "drillstring stability{config_flag} --branch --wob {w} --out {}",
+                regenerate_dir("stability")
+            ),
+            None => format!(
+                "drillstring stability{config_flag} --out {}",
+                regenerate_dir("stability")
+            ),
+        },
     });
 
     let mut sample_loops = Vec::new();

@@ -12,8 +12,8 @@ use clap::Args;
 use drillstring::config::{Case, ModelKind};
 use drillstring::simulate::Model;
 use drillstring::stability::{
-    AxisScan, Branch, Crossing, HiddenInstability, Stability, SteadyState, branch, scan_top_speed,
-    scan_weight_on_bit,
+    AxisScan, Branch, Crossing, DEFAULT_SCAN_POINTS, HiddenInstability, Stability, SteadyState,
+    branch, scan_top_speed, scan_weight_on_bit,
 };
 use drillstring::study::parse_grid;
 use std::f64::consts::PI;
@@ -26,7 +26,7 @@ pub struct StabilityArgs {
     pub case: CaseArgs,
     /// Top speeds in RPM: start:end:count or a comma list. One W̄ob scan per speed; with --wob
     /// the Ω range scanned for Ω_crit; with --branch a single speed (default: the case's).
-    #[arg(long, value_name = "GRID", default_value = "40:160:25")]
+    #[arg(long, value_name = "GRID", default_value = DEFAULT_RPM)]
     pub rpm: String,
     /// W̄ob in kN (start:end:count or a list): without --branch, asks for Ω_crit at each value;
     /// with --branch, the swept values (default 50:120:71). Without it, W̄ob is scanned from the
@@ -56,6 +56,9 @@ pub struct StabilityArgs {
     #[arg(long)]
     pub force: bool,
 }
+
+/// The speeds of the Hopf curve, RPM.
+pub const DEFAULT_RPM: &str = "40:160:25";
 
 /// Examples shown by `--help`.
 pub const EXAMPLES: &str = "Examples:
@@ -145,6 +148,27 @@ pub fn run(args: &StabilityArgs) -> Result<()> {
         .as_deref()
         .map(|dir| OutputDir::prepare(dir, "stability", args.force))
         .transpose()?;
+    let report = execute(args, out.as_ref())?;
+    if args.json {
+        return print_json(&report);
+    }
+    print_report(&report);
+    if let Some(dir) = &out {
+        println!(
+            "Stability data and figures written to {}",
+            dir.path().display()
+        );
+    }
+    Ok(())
+}
+
+/// Runs the analysis into `dir` without the terminal summary, for `drillstring run`, which
+/// reads it back from its summary.json.
+pub fn write_stability(args: &StabilityArgs, dir: &OutputDir) -> Result<()> {
+    execute(args, Some(dir)).map(|_| ())
+}
+
+fn execute(args: &StabilityArgs, out: Option<&OutputDir>) -> Result<StabilityReport> {
     let mut case = Case::from_table(args.case.table()?)?;
     if let Some(m) = &args.model {
         case.model.kind = if m == "full" {
@@ -176,7 +200,7 @@ pub fn run(args: &StabilityArgs) -> Result<()> {
     let (scans, branch_result) = if args.branch {
         let speed = match speeds[..] {
             [s] => s,
-            _ if args.rpm == "40:160:25" => case.operation.top_speed,
+            _ if args.rpm == DEFAULT_RPM => case.operation.top_speed,
             _ => {
                 return Err(BadInput(format!(
                     "--rpm: --branch sweeps at one speed, got {} (\"{}\")",
@@ -197,7 +221,10 @@ pub fn run(args: &StabilityArgs) -> Result<()> {
             &|done, _| progress.set_position(done as u64),
         )?;
         progress.finish_and_clear();
-        let scans = scan_weight_on_bit(&model, kind, &[speed], Some(&weights))?;
+        let mut scans = scan_weight_on_bit(&model, kind, &[speed], Some(&weights))?;
+        if args.rpm == DEFAULT_RPM {
+            scans.extend(scan_weight_on_bit(&model, kind, &speeds, None)?);
+        }
         (scans, Some(b))
     } else if let Some(w) = &weights {
         (scan_top_speed(&model, kind, w, &speeds)?, None)
@@ -215,25 +242,19 @@ pub fn run(args: &StabilityArgs) -> Result<()> {
         branch: branch_result,
         wall_time_s: started.elapsed().as_secs_f64(),
     };
-    if let Some(dir) = &out {
+    if let Some(dir) = out {
         let staging = dir.stage()?;
         write_tables(&case, &report, &staging.join("stability.parquet"))?;
         write_json(&staging.join("stability.json"), &report)?;
-        render(&model, kind, &case, &scans, &report, staging.path())?;
+        let curve: Vec<&AxisScan> = scans
+            .iter()
+            .filter(|s| s.varies_weight_on_bit && s.scan.points.len() == DEFAULT_SCAN_POINTS)
+            .collect();
+        render(&model, kind, &case, &curve, &report, staging.path())?;
         write_json(&staging.join(SUMMARY), &report)?;
         staging.commit()?;
     }
-    if args.json {
-        return print_json(&report);
-    }
-    print_report(&report);
-    if let Some(dir) = &out {
-        println!(
-            "Stability data and figures written to {}",
-            dir.path().display()
-        );
-    }
-    Ok(())
+    Ok(report)
 }
 
 fn crossing_row(case: &Case, scan: &AxisScan, c: &Crossing) -> CrossingRow {
@@ -456,7 +477,7 @@ fn render(
     model: &Model,
     kind: ModelKind,
     case: &Case,
-    scans: &[AxisScan],
+    scans: &[&AxisScan],
     r: &StabilityReport,
     dir: &std::path::Path,
 ) -> Result<()> {
@@ -475,7 +496,10 @@ fn render(
                             .collect()
                     })
                     .collect(),
-                onset_kn: r.scans.iter().map(|s| s.onset).collect(),
+                onset_kn: scans
+                    .iter()
+                    .map(|s| s.scan.onset().map(|c| c.at / 1e3))
+                    .collect(),
                 model: kind.name(),
             },
             dir,

@@ -1,5 +1,5 @@
-//! Figures of linear stability: the Hopf curve W̄ob_crit(Ω) with every crossing, the growth
-//! rates of the leading modes against W̄ob, and the S_ss of quasi-static up- and down-sweeps
+//! Figures of linear stability: the Hopf curve WOB_crit(Ω) with every crossing, the growth
+//! rates of the leading modes against WOB, and the S_ss of quasi-static up- and down-sweeps
 //! beside the linear threshold.
 
 use super::style::line;
@@ -7,7 +7,7 @@ use crate::plot::{Figure, Panel, Series, Style, render};
 use anyhow::Result;
 use std::path::Path;
 
-/// The Hopf curve: per top speed, every crossing (W̄ob kN, mode number, frequency Hz) and
+/// The Hopf curve: per top speed, every crossing (WOB kN, mode number, frequency Hz) and
 /// the onset.
 pub struct HopfCurve {
     /// Top speeds, RPM.
@@ -20,13 +20,13 @@ pub struct HopfCurve {
     pub model: &'static str,
 }
 
-/// Growth rates Re λ of the leading modes against W̄ob at one speed.
+/// Growth rates Re λ of the leading modes against WOB at one speed.
 pub struct GrowthRates {
     /// Top speed, RPM.
     pub rpm: f64,
-    /// W̄ob values, kN.
+    /// WOB values, kN.
     pub wob_kn: Vec<f64>,
-    /// (mode number, natural frequency Hz, Re λ per W̄ob — NaN where not among the leading).
+    /// (mode number, natural frequency Hz, Re λ per WOB — NaN where not among the leading).
     pub modes: Vec<(usize, f64, Vec<f64>)>,
     /// The onset, kN.
     pub onset_kn: Option<f64>,
@@ -36,11 +36,11 @@ pub struct GrowthRates {
 pub struct BranchFigure {
     /// Top speed, RPM.
     pub rpm: f64,
-    /// W̄ob of each point, kN.
+    /// WOB of each point, kN.
     pub wob_kn: Vec<f64>,
     /// S_ss of the up-sweep, %.
     pub up: Vec<f64>,
-    /// S_ss of the down-sweep at the same W̄ob, %.
+    /// S_ss of the down-sweep at the same WOB, %.
     pub down: Vec<f64>,
     /// The linear threshold, kN.
     pub threshold_kn: Option<f64>,
@@ -49,14 +49,14 @@ pub struct BranchFigure {
 }
 
 fn wob_label() -> String {
-    "Weight on bit W̄ob (kN)".into()
+    "Weight on bit WOB (kN)".into()
 }
 
 fn rpm_label() -> String {
     "Top speed Ω (RPM)".into()
 }
 
-/// hopf_curve: W̄ob_crit against Ω (the onset as a line) with the other crossings as markers,
+/// hopf_curve: WOB_crit against Ω (the onset as a line) with the other crossings as markers,
 /// one colour per mode.
 pub fn render_hopf_curve(d: &HopfCurve, dir: &Path) -> Result<()> {
     let onset_y: Vec<f64> = d.onset_kn.iter().map(|o| o.unwrap_or(f64::NAN)).collect();
@@ -106,7 +106,7 @@ pub fn render_hopf_curve(d: &HopfCurve, dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// growth_rates: Re λ of the leading modes against W̄ob, zero line and onset marked.
+/// growth_rates: Re λ of the leading modes against WOB, zero line and onset marked.
 pub fn render_growth_rates(d: &GrowthRates, dir: &Path) -> Result<()> {
     let series = d
         .modes
@@ -163,7 +163,7 @@ pub fn render_growth_rates(d: &GrowthRates, dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// branch: S_ss of the up- and down-sweeps against W̄ob with the linear threshold.
+/// branch: S_ss of the up- and down-sweeps against WOB with the linear threshold.
 pub fn render_branch(d: &BranchFigure, dir: &Path) -> Result<()> {
     let vlines: Vec<(f64, String)> = d
         .threshold_kn
@@ -191,11 +191,11 @@ pub fn render_branch(d: &BranchFigure, dir: &Path) -> Result<()> {
             series: vec![
                 Series {
                     style: Style::LineWithArrows,
-                    ..line("increasing W̄ob", d.wob_kn.clone(), d.up.clone(), 0)
+                    ..line("increasing WOB", d.wob_kn.clone(), d.up.clone(), 0)
                 },
                 Series {
                     style: Style::Dashed,
-                    ..line("decreasing W̄ob", d.wob_kn.clone(), d.down.clone(), 1)
+                    ..line("decreasing WOB", d.wob_kn.clone(), d.down.clone(), 1)
                 },
             ],
             vlines,

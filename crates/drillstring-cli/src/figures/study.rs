@@ -26,6 +26,9 @@ pub struct MapData<'a> {
     pub outcomes: &'a [Outcome],
     /// Whether each point is an ensemble.
     pub stochastic: bool,
+    /// The linear Hopf threshold W̄ob_crit (kN) at each Ω of `rpm` (None: none in the law's
+    /// range, or no linear analysis for this case): drawn over the maps in red.
+    pub threshold_kn: &'a [Option<f64>],
 }
 
 fn severity_label() -> String {
@@ -68,8 +71,20 @@ pub fn render_map_figures(d: &MapData<'_>, dir: &Path) -> Result<()> {
                     })
                     .collect()
             };
+            let has_threshold = d.threshold_kn.iter().any(Option::is_some);
+            let overlay: Vec<(f64, f64)> = d
+                .rpm
+                .iter()
+                .zip(d.threshold_kn)
+                .map(|(&r, t)| (t.unwrap_or(f64::NAN), r))
+                .collect();
             let map = |title: String, bar: String, z, level| Heatmap {
-                title,
+                title: if has_threshold {
+                    format!("{title} (red: linear Hopf threshold)")
+                } else {
+                    title
+                },
+                overlay: overlay.clone(),
                 x_label: wob_axis(),
                 y_label: rpm_axis(),
                 colorbar_label: bar,
@@ -148,6 +163,13 @@ fn severity_curves(
         block.iter().map(|o| o.scalar(name)).collect()
     };
     let severe = vec![(SEVERE_STICK_SLIP_PCT, "severe stick-slip".to_string())];
+    // Over W̄ob at one Ω, the linear threshold is a vertical line.
+    let threshold: Vec<(f64, String)> = match (d.rpm.len(), d.threshold_kn) {
+        (1, [Some(t)]) if x.len() == d.wob_kn.len() && x == d.wob_kn => {
+            vec![(*t, format!("linear threshold {t:.1} kN"))]
+        }
+        _ => Vec::new(),
+    };
     if !d.stochastic {
         return Figure {
             title: format!("Deterministic stick-slip severity, {title}"),
@@ -162,6 +184,7 @@ fn severity_curves(
                     color: Some(0),
                 }],
                 hlines: severe,
+                vlines: threshold,
                 ..Panel::default()
             }],
             ..Figure::default()
@@ -171,6 +194,7 @@ fn severity_curves(
         x_label: x_label.clone(),
         y_label: severity_label(),
         hlines: severe,
+        vlines: threshold,
         ..Panel::default()
     };
     let mut spread = Panel {

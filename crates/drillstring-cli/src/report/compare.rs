@@ -236,6 +236,36 @@ fn rows(l: &Loaded) -> Vec<Row> {
             &summary(f),
         ));
     }
+    if let Some(study) = l.studies("stability").next() {
+        let f = study.folder.as_str();
+        let threshold = l
+            .num(f, "/branch/threshold")
+            .map(|w| (w / 1e3, "the case's Ω".to_string()))
+            .or_else(|| {
+                l.get(f, "/scans")
+                    .and_then(|v| v.as_array())
+                    .and_then(|scans| {
+                        scans
+                            .iter()
+                            .filter_map(|s| {
+                                Some((s.get("fixed_value")?.as_f64()?, s.get("onset")?.as_f64()?))
+                            })
+                            .min_by(|a, b| (a.0 - 95.5).abs().total_cmp(&(b.0 - 95.5).abs()))
+                    })
+                    .map(|(rpm, w)| (w, format!("{rpm:.1} RPM")))
+            });
+        rows.push(claim_row(
+            "onset of stick-slip, linear Hopf threshold WOB_crit",
+            &format!("between {} and {} kN", ONSET_KN.0, ONSET_KN.1),
+            threshold.map(|(w, at)| {
+                (
+                    (ONSET_KN.0..=ONSET_KN.1).contains(&w),
+                    format!("{w:.2} kN at {at}"),
+                )
+            }),
+            &summary(f),
+        ));
+    }
     let severity = |f: &str| l.num(f, "/stick_slip_severity_pct");
     if let (Some(r), Some(full)) = (
         reduced_100,

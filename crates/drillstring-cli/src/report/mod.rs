@@ -22,12 +22,13 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The sections of the report, in order: (id, title).
-const SECTIONS: [(&str, &str); 9] = [
+const SECTIONS: [(&str, &str); 10] = [
     ("overview", "Overview"),
     ("model", "Model and parameters"),
     ("modes", "Modes"),
     ("deterministic", "Deterministic responses"),
     ("map", "Stability map"),
+    ("stability", "Linear stability"),
     ("processes", "Stochastic processes"),
     ("ensembles", "Ensembles"),
     ("ecdf", "Empirical CDFs"),
@@ -36,10 +37,10 @@ const SECTIONS: [(&str, &str); 9] = [
 
 /// The ids of the report's sections, for tests and the Chromium check.
 #[cfg(test)]
-pub const SECTION_IDS: [&str; 9] = {
-    let mut ids = [""; 9];
+pub const SECTION_IDS: [&str; 10] = {
+    let mut ids = [""; 10];
     let mut i = 0;
-    while i < 9 {
+    while i < 10 {
         ids[i] = SECTIONS[i].0;
         i += 1;
     }
@@ -400,6 +401,131 @@ fn map_section(l: &Loaded) -> Result<String> {
     Ok(s)
 }
 
+fn stability_section(l: &Loaded) -> Result<String> {
+    let mut s = String::new();
+    for st in l.studies("stability") {
+        let f = &st.folder;
+        s.push_str(
+            "<p>Steady drilling — every node turning at Ω with the static twist of the steady \
+             torque, the string advancing at the rate of penetration — linearized with the \
+             law's exact derivatives (SPEC §8). Stick-slip starts where a complex pair of \
+             eigenvalues crosses into Re λ > 0: WOB_crit(Ω), located to 10⁻⁶ by bisection \
+             between 100 points from the law's threshold to the BHA's weight. The map's red \
+             curve is this threshold.</p>",
+        );
+        let scans = l
+            .get(f, "/scans")
+            .and_then(Value::as_array)
+            .cloned()
+            .unwrap_or_default();
+        let curve: Vec<&Value> = scans
+            .iter()
+            .filter(|v| v.get("fixed").and_then(Value::as_str) == Some("rpm"))
+            .filter(|v| v.get("points").and_then(Value::as_u64) == Some(100))
+            .collect();
+        let rows: Vec<Vec<Cell>> = curve
+            .iter()
+            .step_by(3)
+            .map(|v| {
+                let first = v.pointer("/crossings/0");
+                let text = |k: &str| first.and_then(|c| c.get(k)).and_then(Value::as_str);
+                let num = |k: &str| first.and_then(|c| c.get(k)).and_then(Value::as_f64);
+                let hidden = v
+                    .get("hidden_instabilities")
+                    .and_then(Value::as_array)
+                    .map_or(0, Vec::len);
+                vec![
+                    Cell::Num(fmt(v.get("fixed_value").and_then(Value::as_f64), 1)),
+                    Cell::Text(match v.get("onset").and_then(Value::as_f64) {
+                        Some(w) => format!("{w:.2} kN"),
+                        None => "none in range".into(),
+                    }),
+                    Cell::Num(fmt(v.get("onset_frequency_hz").and_then(Value::as_f64), 4)),
+                    Cell::Text(format!(
+                        "{} ({})",
+                        first
+                            .and_then(|c| c.get("mode_number"))
+                            .and_then(Value::as_u64)
+                            .map_or("—".into(), |n| n.to_string()),
+                        text("mode_kind").unwrap_or("—")
+                    )),
+                    Cell::Num(fmt(num("natural_frequency_hz"), 4)),
+                    Cell::Text(if hidden == 0 {
+                        "none".into()
+                    } else {
+                        format!("{hidden} point(s): see stability.json")
+                    }),
+                ]
+            })
+            .collect();
+        s.push_str(&table(
+            &[
+                "Ω (RPM)",
+                "WOB_crit",
+                "frequency at the crossing (Hz)",
+                "mode (Table 3.2)",
+                "its natural frequency (Hz)",
+                "full-model instabilities outside the reduced basis",
+            ],
+            &rows,
+            &[],
+        ));
+        if let Some(b) = l.get(f, "/branch") {
+            let threshold = b.get("threshold").and_then(Value::as_f64);
+            let ranges: Vec<String> = b
+                .get("coexistence")
+                .and_then(Value::as_array)
+                .map(|a| {
+                    a.iter()
+                        .filter_map(|c| {
+                            Some(format!(
+                                "{:.1}–{:.1} kN",
+                                c.get("from")?.as_f64()? / 1e3,
+                                c.get("to")?.as_f64()? / 1e3
+                            ))
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+            let _ = write!(
+                s,
+                "<p>Quasi-static sweeps at the case's Ω, each point 500 s from the previous \
+                 point's end: linear threshold {} kN; two motions at {}; the bifurcation is \
+                 <strong>{}</strong>.</p>",
+                fmt(threshold.map(|t| t / 1e3), 2),
+                if ranges.is_empty() {
+                    "no grid point".to_string()
+                } else {
+                    ranges.join(", ")
+                },
+                b.get("criticality").and_then(Value::as_str).unwrap_or("—"),
+            );
+        }
+        s.push_str(&figures(
+            l,
+            st,
+            &[
+                FigureSpec::new(
+                    "hopf_curve",
+                    "Hopf curve: WOB_crit(Ω) of the onset of stick-slip and the later crossings of other modes.",
+                    &["stability.parquet"],
+                ),
+                FigureSpec::new(
+                    "growth_rates",
+                    "Growth rates Re λ of the leading modes against WOB at the speed nearest the case's.",
+                    &["stability.json"],
+                ),
+                FigureSpec::new(
+                    "branch",
+                    "S_ss of the up- and down-sweeps in WOB beside the linear threshold.",
+                    &["branch.parquet"],
+                ),
+            ],
+        )?);
+    }
+    Ok(s)
+}
+
 fn processes_section(l: &Loaded) -> Result<String> {
     let mut s = String::from(
         "<p>The cutting coefficient becomes A4(t) = a4m (h + H(t))² (Eq 4.2), with H the \
@@ -614,6 +740,7 @@ pub fn write(dir: &Path, case: &Case, l: &Loaded) -> Result<PathBuf> {
         modes_section(l)?,
         deterministic_section(l)?,
         map_section(l)?,
+        stability_section(l)?,
         processes_section(l)?,
         ensembles_section(l)?,
         ecdf_section(l)?,
