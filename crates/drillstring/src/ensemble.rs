@@ -11,6 +11,7 @@
 //! severity of each sample is taken.
 
 use crate::bit_rock::{BitRockLaw, LaneLaw, TuckerWang, law_from_settings};
+use crate::columns::{Column, Columns};
 use crate::config::{BitRockSettings, Case, ProcessSettings};
 use crate::integrate::{IntegrationError, StateSpan, solve};
 #[cfg(target_arch = "x86_64")]
@@ -1017,6 +1018,216 @@ impl EnsembleStatistics {
             bit_axial_speed_psd,
             any_axial_reversal: completed.iter().any(|s| s.min_bit_axial_speed < 0.0),
         }
+    }
+}
+
+/// What an ensemble of one process reports: S_ss statistics, failures, convergence, the
+/// deterministic reference and the run's settings — one process's entry in `summary.json` of
+/// `drillstring mc` and the `summary` of the Python package's `monte_carlo`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct EnsembleSummary {
+    /// "complete" when the ensemble ran to the end.
+    pub status: &'static str,
+    /// Samples run.
+    pub samples: u64,
+    /// Samples that failed (listed in `failures`).
+    pub failed: u64,
+    /// Failed samples with index, time and reason.
+    pub failures: Vec<Failure>,
+    /// S_ss over the stochastic window of the completed samples, %.
+    pub stick_slip_severity_pct: ScalarStatistics,
+    /// Deterministic S_ss over the same window (A4 ≡ a4m), %.
+    pub deterministic_stick_slip_severity_pct: f64,
+    /// Completed samples whose S_ss exceeds the deterministic one.
+    pub samples_above_deterministic: u64,
+    /// conv(n_s) of Eq (4.32) at n_s = 10, 100, 1000… and at the last sample, rad²/s.
+    pub convergence: Vec<(u64, f64)>,
+    /// Whether any completed sample's bit moved upward (negative axial speed).
+    pub any_axial_reversal: bool,
+    /// Time average of the ensemble mean of the cutting coefficient A4 over the window, N rad;
+    /// a stationary H gives E[A4] = a4m (Eq 4.2).
+    pub mean_cutting_coefficient_n_rad: f64,
+    /// a4m, N rad.
+    pub a4m_n_rad: f64,
+    /// The process and its parameters.
+    pub process: ProcessParameters,
+    /// Seed.
+    pub seed: u64,
+    /// SDE scheme.
+    pub scheme: crate::sde::SchemeInfo,
+    /// Time step Δ, s.
+    pub dt_s: f64,
+    /// Deterministic warm-up, s.
+    pub warmup_s: f64,
+    /// Pre-simulation of H, s.
+    pub presimulation_s: f64,
+    /// Stochastic window [start, end], s.
+    pub window_s: (f64, f64),
+    /// Top speed Ω, RPM.
+    pub top_speed_rpm: f64,
+    /// W̄ob, N.
+    pub weight_on_bit_n: f64,
+    /// Wall time (warm-up, samples, reduction), s.
+    pub wall_time_s: f64,
+    /// Wall time of the sample loop alone, s.
+    pub sample_loop_wall_time_s: f64,
+    /// Sample-steps per second of the sample loop.
+    pub sample_steps_per_s: f64,
+}
+
+/// Process name and parameters for the summary.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ProcessParameters {
+    /// "ou" or "cp".
+    pub name: &'static str,
+    /// Parameter values by their case-file names.
+    pub parameters: std::collections::BTreeMap<&'static str, f64>,
+    /// h of Eq (4.2).
+    pub h: f64,
+}
+
+/// Wall times of an ensemble run, measured by the caller, s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EnsembleTiming {
+    /// Warm-up, samples and reduction.
+    pub wall_time_s: f64,
+    /// The sample loop alone.
+    pub sample_loop_wall_time_s: f64,
+}
+
+impl EnsembleSummary {
+    /// The summary of `samples` (index order) of `mc`, run with the process `settings`,
+    /// reduced into `stats`.
+    pub fn new(
+        mc: &MonteCarlo,
+        settings: &ProcessSettings,
+        samples: &[SampleResult],
+        stats: &EnsembleStatistics,
+        timing: EnsembleTiming,
+    ) -> EnsembleSummary {
+        let case = &mc.case;
+        let det = mc.deterministic_severity_pct;
+        let conv = &stats.convergence;
+        let mut marks: Vec<u64> = std::iter::successors(Some(10u64), |k| Some(k * 10))
+            .take_while(|&k| k <= conv.len() as u64)
+            .collect();
+        if !conv.is_empty() {
+            marks.push(conv.len() as u64);
+        }
+        marks.dedup();
+        let parameters = match *settings {
+            ProcessSettings::OrnsteinUhlenbeck { b1, b2 } => [("b1", b1), ("b2", b2)].into(),
+            ProcessSettings::Coupled { nu1, nu2 } => [("nu1", nu1), ("nu2", nu2)].into(),
+        };
+        let (steps, _) = mc.steps();
+        let loop_time = timing.sample_loop_wall_time_s.max(1e-9);
+        EnsembleSummary {
+            status: "complete",
+            samples: stats.samples,
+            failed: stats.failures.len() as u64,
+            failures: stats.failures.clone(),
+            stick_slip_severity_pct: stats.severity.clone(),
+            deterministic_stick_slip_severity_pct: det,
+            samples_above_deterministic: samples
+                .iter()
+                .filter(|s| s.completed() && s.stick_slip_severity_pct > det)
+                .count() as u64,
+            convergence: marks.iter().map(|&k| (k, conv[k as usize - 1])).collect(),
+            any_axial_reversal: stats.any_axial_reversal,
+            mean_cutting_coefficient_n_rad: stats::finite_mean(&stats.cutting_coefficient.mean),
+            a4m_n_rad: case.stochastic.a4m,
+            process: ProcessParameters {
+                name: mc.process.key(),
+                parameters,
+                h: mc.process.as_process().h(),
+            },
+            seed: case.stochastic.seed,
+            scheme: mc.scheme.info(),
+            dt_s: case.stochastic.dt,
+            warmup_s: case.stochastic.warmup,
+            presimulation_s: case.stochastic.presimulation,
+            window_s: (mc.start_time, mc.start_time + case.stochastic.duration),
+            top_speed_rpm: case.operation.top_speed * 30.0 / std::f64::consts::PI,
+            weight_on_bit_n: case.operation.weight_on_bit,
+            wall_time_s: timing.wall_time_s,
+            sample_loop_wall_time_s: timing.sample_loop_wall_time_s,
+            sample_steps_per_s: (samples.len() as u64 * steps) as f64 / loop_time,
+        }
+    }
+}
+
+/// The per-sample results as columns (`samples.parquet` without its `process` column), one row
+/// per sample in the order given: index, S_ss, status ("completed" or "failed: reason"),
+/// failure time (NaN when completed), extreme speeds, ∫θ̇² dt and the initial H.
+pub fn sample_columns(samples: &[SampleResult]) -> Columns {
+    let f64s = |f: fn(&SampleResult) -> f64| Column::F64(samples.iter().map(f).collect());
+    let status = samples
+        .iter()
+        .map(|s| match &s.status {
+            SampleStatus::Completed => "completed".to_string(),
+            SampleStatus::Failed { reason, .. } => format!("failed: {reason}"),
+        })
+        .collect();
+    [
+        (
+            "index",
+            Column::I64(samples.iter().map(|s| s.index as i64).collect()),
+        ),
+        (
+            "stick_slip_severity_pct",
+            f64s(|s| s.stick_slip_severity_pct),
+        ),
+        ("status", Column::Str(status)),
+        (
+            "failure_time_s",
+            f64s(|s| match s.status {
+                SampleStatus::Failed { time, .. } => time,
+                SampleStatus::Completed => f64::NAN,
+            }),
+        ),
+        ("min_bit_speed_rad_s", f64s(|s| s.min_bit_speed)),
+        ("max_bit_speed_rad_s", f64s(|s| s.max_bit_speed)),
+        ("min_bit_axial_speed_m_s", f64s(|s| s.min_bit_axial_speed)),
+        ("bit_speed_energy_rad2_s", f64s(|s| s.bit_speed_energy)),
+        ("initial_process_value", f64s(|s| s.initial_process_value)),
+    ]
+    .into_iter()
+    .map(|(name, column)| (name.to_string(), column))
+    .collect()
+}
+
+impl EnsembleStatistics {
+    /// The envelopes as columns (`envelopes.parquet` without its `process` column), one row per
+    /// output time: `t_s`, the deterministic bit speed (NaN past its end), then for bit speed,
+    /// bit axial speed, TOB and A4 their mean, std, q025 and q975.
+    pub fn envelope_columns(&self, deterministic_bit_speed: &[f64]) -> Columns {
+        let n = self.time.len();
+        let deterministic = (0..n)
+            .map(|k| deterministic_bit_speed.get(k).copied().unwrap_or(f64::NAN))
+            .collect();
+        let mut columns = vec![
+            ("t_s".to_string(), Column::F64(self.time.clone())),
+            (
+                "deterministic_bit_speed_rad_s".to_string(),
+                Column::F64(deterministic),
+            ),
+        ];
+        for (name, env) in [
+            ("bit_speed_rad_s", &self.bit_speed),
+            ("bit_axial_speed_m_s", &self.bit_axial_speed),
+            ("torque_on_bit_n_m", &self.torque_on_bit),
+            ("cutting_coefficient_n_rad", &self.cutting_coefficient),
+        ] {
+            for (stat, values) in [
+                ("mean", &env.mean),
+                ("std", &env.std),
+                ("q025", &env.q025),
+                ("q975", &env.q975),
+            ] {
+                columns.push((format!("{name}_{stat}"), Column::F64(values.clone())));
+            }
+        }
+        columns
     }
 }
 

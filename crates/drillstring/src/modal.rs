@@ -6,7 +6,7 @@
 //! and axial are uncoupled without K_g, and solving them apart keeps the nearly degenerate
 //! 0.778 Hz torsional / 0.779 Hz axial pair from mixing.
 
-use crate::fe::{FeModel, axial_dof, torsion_dof};
+use crate::fe::{FeModel, Prestress, axial_dof, torsion_dof};
 use nalgebra::{DMatrix, DVector};
 use std::fmt;
 
@@ -111,6 +111,79 @@ impl ModeKind {
 impl fmt::Display for ModeKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
+    }
+}
+
+/// One row of Table 3.2.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ModeRow {
+    /// Table 3.2 number (flexible modes only, ascending frequency).
+    pub index: usize,
+    /// "torsional" or "axial".
+    #[serde(rename = "type")]
+    pub kind: ModeKind,
+    /// Natural frequency, Hz.
+    pub frequency_hz: f64,
+    /// Damping ratio, Eq (3.41).
+    pub damping_ratio: f64,
+    /// Whether the reduced model of the case keeps this mode.
+    pub in_reduced_model: bool,
+}
+
+/// Table 3.2 and the neutral point of a case: what `drillstring modes --json` prints and the
+/// Python package's `modes` returns.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ModeTable {
+    /// Flexible modes, Table 3.2 numbering.
+    pub modes: Vec<ModeRow>,
+    /// Distance above the bit where the prestressed string goes from tension to compression, m.
+    pub neutral_point_m: f64,
+    /// W̄ob used for the prestress, N.
+    pub weight_on_bit_n: f64,
+    /// Flexible torsional and axial modes kept by the reduced model.
+    pub reduced_model_modes: (usize, usize),
+}
+
+impl ModeTable {
+    /// The table of `modes`, marking the first `torsional` torsional and `axial` axial modes as
+    /// kept by the reduced model (Section 3.5), with the prestress at W̄ob = `weight_on_bit`.
+    pub fn new(
+        modes: &ModalAnalysis,
+        prestress: &Prestress,
+        weight_on_bit: f64,
+        (torsional, axial): (usize, usize),
+    ) -> ModeTable {
+        let mut seen = (0, 0);
+        let rows = modes
+            .flexible
+            .iter()
+            .enumerate()
+            .map(|(i, m)| {
+                let kept = match m.kind {
+                    ModeKind::Torsional => {
+                        seen.0 += 1;
+                        seen.0 <= torsional
+                    }
+                    ModeKind::Axial => {
+                        seen.1 += 1;
+                        seen.1 <= axial
+                    }
+                };
+                ModeRow {
+                    index: i + 1,
+                    kind: m.kind,
+                    frequency_hz: m.frequency_hz(),
+                    damping_ratio: m.damping_ratio,
+                    in_reduced_model: kept,
+                }
+            })
+            .collect();
+        ModeTable {
+            modes: rows,
+            neutral_point_m: prestress.neutral_point_above_bit,
+            weight_on_bit_n: weight_on_bit,
+            reduced_model_modes: (torsional, axial),
+        }
     }
 }
 

@@ -7,13 +7,14 @@
 //! penetration) over the steady-state window.
 
 use crate::bit_rock::{BitRockLaw, law_from_settings};
+use crate::columns::{Column, Columns};
 use crate::config::{Case, ModelKind};
 use crate::fe::{FeError, FeModel, Prestress};
 use crate::integrate::{
     FirstOrder, IntegrationError, METHOD_NAME, SolverStats, StateSpan, Tolerances, solve,
 };
 use crate::linalg::Singular;
-use crate::modal::{Constrained, Decoupled, ModalAnalysis, ModalError, ReducedBasis};
+use crate::modal::{Constrained, Decoupled, ModalAnalysis, ModalError, ModeTable, ReducedBasis};
 use crate::resources::{self, MemoryError};
 use crate::stats;
 use crate::system::{DrillString, FullSystem, Observation, ReducedSystem};
@@ -216,6 +217,41 @@ fn warnings(case: &Case, prestress: &Prestress, law: &dyn BitRockLaw) -> Vec<Mod
     out
 }
 
+/// The modal analysis of a case on its own (Section 3.6.2): the FE model, its constrained form
+/// with the top rotation imposed (the bit free axially, whatever the law), the modes and
+/// Table 3.2 — lighter than a [`Model`], which also reduces.
+#[derive(Debug)]
+pub struct ModalStudy {
+    /// FE matrices.
+    pub fe: FeModel,
+    /// Equations after the top boundary condition.
+    pub constrained: Constrained,
+    /// Modes of the constrained problem.
+    pub modes: ModalAnalysis,
+    /// Table 3.2 and the neutral point.
+    pub table: ModeTable,
+}
+
+impl ModalStudy {
+    /// The modal analysis of a validated case, refusing a mesh the case's memory limit does not
+    /// allow before allocating it.
+    pub fn new(case: &Case) -> Result<ModalStudy, ModelError> {
+        resources::check_model(case)?;
+        let fe = FeModel::new(case)?;
+        let constrained = Constrained::new(&fe, false);
+        let modes = ModalAnalysis::new(&constrained)?;
+        let prestress = fe.prestress(case.operation.weight_on_bit)?;
+        let kept = (case.model.torsional_modes, case.model.axial_modes);
+        let table = ModeTable::new(&modes, &prestress, case.operation.weight_on_bit, kept);
+        Ok(ModalStudy {
+            fe,
+            constrained,
+            modes,
+            table,
+        })
+    }
+}
+
 /// Why a deterministic run did not produce a response.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimulationError {
@@ -228,12 +264,21 @@ pub enum SimulationError {
     /// The integration failed (a failed run).
     #[error(transparent)]
     Integration(#[from] IntegrationError),
+    /// The caller's progress hook asked to stop (an interrupted run, not a result).
+    #[error("stopped by the caller at t = {time} s")]
+    Stopped {
+        /// Time reached, s.
+        time: f64,
+    },
 }
 
 impl SimulationError {
     /// Whether the case is to blame (rather than the integration).
     pub fn is_bad_input(&self) -> bool {
-        !matches!(self, SimulationError::Integration(_))
+        !matches!(
+            self,
+            SimulationError::Integration(_) | SimulationError::Stopped { .. }
+        )
     }
 }
 
@@ -258,22 +303,34 @@ pub fn simulate(
     model: &Model,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Simulation, SimulationError> {
+    simulate_until(model, &mut |t| {
+        progress(t);
+        true
+    })
+}
+
+/// [`simulate`] with a hook that may stop the run: `progress(t)` is called at every output time
+/// and returning `false` ends the run with [`SimulationError::Stopped`] (e.g. on Ctrl-C).
+pub fn simulate_until(
+    model: &Model,
+    progress: &mut dyn FnMut(f64) -> bool,
+) -> Result<Simulation, SimulationError> {
     let case = &model.case;
     resources::check_simulation(case)?;
-    Ok(match case.model.kind {
+    match case.model.kind {
         ModelKind::Reduced => run(
             &mut model.reduced_system(),
             case,
             ModelKind::Reduced,
             progress,
-        )?,
+        ),
         ModelKind::Full => run(
             &mut FirstOrder::new(model.full_system()?),
             case,
             ModelKind::Full,
             progress,
-        )?,
-    })
+        ),
+    }
 }
 
 /// The integrator tolerances of a case.
@@ -290,8 +347,8 @@ fn run<S: DrillString + ?Sized>(
     system: &mut S,
     case: &Case,
     kind: ModelKind,
-    progress: &mut dyn FnMut(f64),
-) -> Result<Simulation, IntegrationError> {
+    progress: &mut dyn FnMut(f64) -> bool,
+) -> Result<Simulation, SimulationError> {
     let y0 = system.initial_state(case.operation.initial_axial_speed);
     let dt = case.simulation.output_interval;
     let capacity = (case.simulation.duration / dt).ceil() as usize + 2;
@@ -302,11 +359,18 @@ fn run<S: DrillString + ?Sized>(
         dt_out: dt,
         y0: &y0,
     };
+    let mut stopped = None;
     let end = solve(system, span, &tolerances(case), &mut |t, y| {
         records.push((t, y.to_vec()));
-        progress(t);
-        true
+        let go_on = progress(t);
+        if !go_on {
+            stopped = Some(t);
+        }
+        go_on
     })?;
+    if let Some(time) = stopped {
+        return Err(SimulationError::Stopped { time });
+    }
     let observations = records.iter().map(|(t, y)| system.observe(*t, y)).collect();
     Ok(Simulation {
         observations,
@@ -397,6 +461,120 @@ pub fn summarize(
         window_start_s: time.first().copied().unwrap_or(start),
         window_end_s: end,
     }
+}
+
+/// What a deterministic run reports: the response over its window, the operating point, the
+/// model and the solver's work — `summary.json` of `drillstring simulate` and the `summary` of
+/// the Python package's `simulate`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SimulationReport {
+    /// The response summary over the window.
+    #[serde(flatten)]
+    pub summary: ResponseSummary,
+    /// Window length, s.
+    pub window_s: f64,
+    /// Top speed Ω, rad/s.
+    pub top_speed_rad_s: f64,
+    /// Top speed, RPM.
+    pub top_speed_rpm: f64,
+    /// W̄ob, N.
+    pub weight_on_bit_n: f64,
+    /// Simulated time, s.
+    pub duration_s: f64,
+    /// "reduced" or "full".
+    pub model: String,
+    /// Whether K_g was included.
+    pub geometric_stiffness: bool,
+    /// Bit–rock law name.
+    pub law: String,
+    /// Integrator name.
+    pub solver: &'static str,
+    /// Relative tolerance.
+    pub relative_tolerance: f64,
+    /// Absolute tolerance.
+    pub absolute_tolerance: f64,
+    /// Integrator work.
+    pub solver_stats: SolverStats,
+    /// States outside the model's validity that the case reaches.
+    pub warnings: Vec<ModelWarning>,
+    /// Wall time of the integration, s (measured by the caller).
+    pub wall_time_s: f64,
+}
+
+impl SimulationReport {
+    /// The report of `sim`, a run of `model` whose integration took `wall_time_s`.
+    pub fn new(model: &Model, sim: &Simulation, wall_time_s: f64) -> SimulationReport {
+        let case = &model.case;
+        SimulationReport {
+            summary: summarize(
+                &sim.observations,
+                case.operation.top_speed,
+                case.simulation.window,
+                case.simulation.stuck_speed,
+            ),
+            window_s: case.simulation.window,
+            top_speed_rad_s: case.operation.top_speed,
+            top_speed_rpm: case.operation.top_speed * 30.0 / std::f64::consts::PI,
+            weight_on_bit_n: case.operation.weight_on_bit,
+            duration_s: case.simulation.duration,
+            model: case.model.kind.name().to_string(),
+            geometric_stiffness: case.model.geometric_stiffness,
+            law: case.bit_rock.name().to_string(),
+            solver: sim.method,
+            relative_tolerance: case.simulation.relative_tolerance,
+            absolute_tolerance: case.simulation.absolute_tolerance,
+            solver_stats: sim.stats,
+            warnings: model.warnings.clone(),
+            wall_time_s,
+        }
+    }
+}
+
+/// The time series of a run as columns with SI units in their names (`timeseries.parquet`),
+/// one row per output time.
+pub fn timeseries_columns(observations: &[Observation]) -> Columns {
+    let col = |f: fn(&Observation) -> f64| Column::F64(observations.iter().map(f).collect());
+    [
+        ("t_s", col(|o| o.time)),
+        ("top_angle_rad", col(|o| o.top_angle)),
+        ("top_speed_rad_s", col(|o| o.top_speed)),
+        ("bit_angle_rad", col(|o| o.bit_angle)),
+        ("bit_speed_rad_s", col(|o| o.bit_speed)),
+        ("twist_rad", col(|o| o.top_angle - o.bit_angle)),
+        (
+            "bit_axial_displacement_m",
+            col(|o| o.bit_axial_displacement),
+        ),
+        ("bit_axial_speed_m_s", col(|o| o.bit_axial_speed)),
+        ("torque_on_bit_n_m", col(|o| o.torque_on_bit)),
+        ("weight_on_bit_n", col(|o| o.weight_on_bit)),
+        ("depth_of_cut_m_per_rad", col(|o| o.depth_of_cut)),
+        ("top_torque_n_m", col(|o| o.top_torque)),
+    ]
+    .into_iter()
+    .map(|(name, column)| (name.to_string(), column))
+    .collect()
+}
+
+/// The Welch PSDs (Hann window, power per Hz) of the bit speed, (rad/s)²/Hz, and of the bit
+/// axial speed, (m/s)²/Hz, over the observations from `start` s on (Figs 3.21, 3.31).
+pub fn bit_spectra(observations: &[Observation], start: f64) -> (stats::Psd, stats::Psd) {
+    let first = observations.partition_point(|o| o.time < start - 1e-9);
+    let w = &observations[first..];
+    let fs = match (w.first(), w.last()) {
+        (Some(a), Some(b)) if w.len() > 1 && b.time > a.time => {
+            (w.len() - 1) as f64 / (b.time - a.time)
+        }
+        _ => 1.0,
+    };
+    let spectrum = |x: Vec<f64>| {
+        let segment = spectral_segment(x.len(), fs);
+        stats::welch_psd(&x, fs, segment)
+    };
+    (
+        spectrum(w.iter().map(|o| o.bit_speed).collect()),
+        spectrum(w.iter().map(|o| o.bit_axial_speed).collect()),
+    )
 }
 
 /// Welch segment length for spectra of a signal of `len` samples at `fs` Hz: 50 s segments

@@ -15,6 +15,9 @@
 //! Eqs (3.45)–(3.46) (see [`TUCKER_WANG_B_KEYS`]).
 
 use crate::config::{Case, ConfigError};
+use crate::ensemble::{EnsembleSummary, SampleResult};
+use crate::integrate::SolverStats;
+use crate::simulate::ResponseSummary;
 use std::fmt::Write as _;
 
 /// S_ss above which stick-slip counts as severe (Section 3.6.4): the contour of the stability
@@ -25,6 +28,63 @@ pub const SEVERE_STICK_SLIP_PCT: f64 = 50.0;
 /// Section 3.6.4 ("between 68 and 70 kN"): without stick-slip the bit settles at Ω and S_ss ≈ 0
 /// (0.02 % at 65 kN), so 10 % is clear of any residue of the transient.
 pub const STICK_SLIP_ONSET_PCT: f64 = 10.0;
+
+/// Scalars of a deterministic study point (the columns of a deterministic map), in order.
+pub const DETERMINISTIC_SCALARS: [&str; 6] = [
+    "stick_slip_severity_pct",
+    "dominant_frequency_hz",
+    "rop_m_per_h",
+    "max_bit_speed_over_top",
+    "stuck_fraction",
+    "solver_steps",
+];
+
+/// The scalars of a deterministic run at a study point, in the order of
+/// [`DETERMINISTIC_SCALARS`].
+pub fn deterministic_scalars(summary: &ResponseSummary, solver: &SolverStats) -> [f64; 6] {
+    [
+        summary.stick_slip_severity_pct,
+        summary.dominant_frequency_hz,
+        summary.rate_of_penetration_m_per_h,
+        summary.max_bit_speed_over_top,
+        summary.stuck_fraction,
+        solver.steps as f64,
+    ]
+}
+
+/// Scalars of a stochastic study point (the columns of a stochastic map), in order.
+pub const STOCHASTIC_SCALARS: [&str; 8] = [
+    "stick_slip_severity_mean_pct",
+    "stick_slip_severity_std_pct",
+    "stick_slip_severity_q025_pct",
+    "stick_slip_severity_q975_pct",
+    "probability_severe",
+    "deterministic_stick_slip_severity_pct",
+    "samples",
+    "failed_samples",
+];
+
+/// The scalars of an ensemble at a study point, in the order of [`STOCHASTIC_SCALARS`]: S_ss
+/// statistics of the completed samples and the fraction of them whose S_ss exceeds
+/// [`SEVERE_STICK_SLIP_PCT`] (Fig 4.31).
+pub fn stochastic_scalars(samples: &[SampleResult], summary: &EnsembleSummary) -> [f64; 8] {
+    let completed = samples.iter().filter(|s| s.completed());
+    let severe = completed
+        .clone()
+        .filter(|s| s.stick_slip_severity_pct > SEVERE_STICK_SLIP_PCT)
+        .count();
+    let stats = &summary.stick_slip_severity_pct;
+    [
+        stats.mean,
+        stats.std,
+        stats.quantiles.q025,
+        stats.quantiles.q975,
+        severe as f64 / completed.count().max(1) as f64,
+        summary.deterministic_stick_slip_severity_pct,
+        summary.samples as f64,
+        summary.failed as f64,
+    ]
+}
 
 /// A study that cannot be built, with the offending text.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
