@@ -27,42 +27,16 @@ use parquet::schema::types::Type;
 /// that readers can stream a big ensemble table without loading it whole.
 const ROW_GROUP_ROWS: usize = 1 << 20;
 
-/// The values of one column.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Column {
-    /// 64-bit floats, written as Parquet DOUBLE.
-    F64(Vec<f64>),
-    /// 64-bit signed integers, written as Parquet INT64.
-    I64(Vec<i64>),
-    /// UTF-8 strings, written as Parquet BYTE_ARRAY with the String (UTF8) logical type.
-    Str(Vec<String>),
-    /// Booleans, written as Parquet BOOLEAN.
-    Bool(Vec<bool>),
-}
+pub use drillstring::columns::Column;
 
-impl Column {
-    /// Number of values.
-    pub fn len(&self) -> usize {
-        match self {
-            Column::F64(v) => v.len(),
-            Column::I64(v) => v.len(),
-            Column::Str(v) => v.len(),
-            Column::Bool(v) => v.len(),
-        }
-    }
-
-    /// True if the column holds no values.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    fn physical_type(&self) -> PhysicalType {
-        match self {
-            Column::F64(_) => PhysicalType::DOUBLE,
-            Column::I64(_) => PhysicalType::INT64,
-            Column::Str(_) => PhysicalType::BYTE_ARRAY,
-            Column::Bool(_) => PhysicalType::BOOLEAN,
-        }
+/// The Parquet type a column is written as: DOUBLE, INT64, BYTE_ARRAY (UTF8 logical type) or
+/// BOOLEAN.
+fn physical_type(column: &Column) -> PhysicalType {
+    match column {
+        Column::F64(_) => PhysicalType::DOUBLE,
+        Column::I64(_) => PhysicalType::INT64,
+        Column::Str(_) => PhysicalType::BYTE_ARRAY,
+        Column::Bool(_) => PhysicalType::BOOLEAN,
     }
 }
 
@@ -105,6 +79,13 @@ impl Table {
     /// Appends a column of booleans.
     pub fn bool(self, name: impl Into<String>, values: impl Into<Vec<bool>>) -> Result<Table> {
         self.push(name.into(), Column::Bool(values.into()))
+    }
+
+    /// Appends the library's named columns in their order (see [`Table::push`]).
+    pub fn with_columns(self, columns: drillstring::columns::Columns) -> Result<Table> {
+        columns
+            .into_iter()
+            .try_fold(self, |table, (name, column)| table.push(name, column))
     }
 
     /// Appends an already built column; fails if its length differs from the table's or the
@@ -197,7 +178,7 @@ impl Table {
             .columns
             .iter()
             .map(|(name, column)| {
-                let mut field = Type::primitive_type_builder(name, column.physical_type())
+                let mut field = Type::primitive_type_builder(name, physical_type(column))
                     .with_repetition(Repetition::REQUIRED);
                 if let Column::Str(_) = column {
                     field = field

@@ -15,8 +15,9 @@ use crate::table::atomic_write;
 use anyhow::{Context, Result};
 use drillstring::config::{Case, ProcessSettings};
 use drillstring::simulate::{Model, simulate, summarize};
+pub use drillstring::study::{DETERMINISTIC_SCALARS, STOCHASTIC_SCALARS};
 use drillstring::study::{
-    SEVERE_STICK_SLIP_PCT, StudyPoint, canonical_text, stable_key, value_label,
+    StudyPoint, canonical_text, deterministic_scalars, stable_key, stochastic_scalars, value_label,
 };
 use rayon::prelude::*;
 use serde_json::{Value, json};
@@ -143,16 +144,6 @@ impl<'a> Job<'a> {
     }
 }
 
-/// Scalars of a deterministic point, in column order.
-pub const DETERMINISTIC_SCALARS: [&str; 6] = [
-    "stick_slip_severity_pct",
-    "dominant_frequency_hz",
-    "rop_m_per_h",
-    "max_bit_speed_over_top",
-    "stuck_fraction",
-    "solver_steps",
-];
-
 /// One deterministic run of the point's case (Section 3.6) summarized over its window; with
 /// `keep_bit_speed` also the window's time and bit speed, for overlays.
 pub fn deterministic_outcome(case: &Case, keep_bit_speed: bool) -> Outcome {
@@ -169,14 +160,7 @@ pub fn deterministic_outcome(case: &Case, keep_bit_speed: bool) -> Outcome {
         case.simulation.window,
         case.simulation.stuck_speed,
     );
-    let values = [
-        s.stick_slip_severity_pct,
-        s.dominant_frequency_hz,
-        s.rate_of_penetration_m_per_h,
-        s.max_bit_speed_over_top,
-        s.stuck_fraction,
-        sim.stats.steps as f64,
-    ];
+    let values = deterministic_scalars(&s, &sim.stats);
     let mut series = Vec::new();
     if keep_bit_speed {
         let window: Vec<_> = sim
@@ -193,21 +177,9 @@ pub fn deterministic_outcome(case: &Case, keep_bit_speed: bool) -> Outcome {
     Outcome::complete(named(&DETERMINISTIC_SCALARS, &values), series)
 }
 
-/// Scalars of a stochastic point, in column order.
-pub const STOCHASTIC_SCALARS: [&str; 8] = [
-    "stick_slip_severity_mean_pct",
-    "stick_slip_severity_std_pct",
-    "stick_slip_severity_q025_pct",
-    "stick_slip_severity_q975_pct",
-    "probability_severe",
-    "deterministic_stick_slip_severity_pct",
-    "samples",
-    "failed_samples",
-];
-
 /// An ensemble of the point's case with its selected process (`stochastic.process`, Section
-/// 4.3): S_ss statistics over the completed samples and the probability that S_ss exceeds
-/// [`SEVERE_STICK_SLIP_PCT`]; with `keep_samples` also every sample's S_ss, for ECDFs.
+/// 4.3): S_ss statistics over the completed samples and the probability of severe stick-slip
+/// ([`stochastic_scalars`]); with `keep_samples` also every sample's S_ss, for ECDFs.
 pub fn stochastic_outcome(case: &Case, keep_samples: bool) -> Outcome {
     let settings = case.stochastic.process;
     let name = match settings {
@@ -218,28 +190,14 @@ pub fn stochastic_outcome(case: &Case, keep_samples: bool) -> Outcome {
         Ok(e) => e,
         Err(e) => return Outcome::failed(&format!("{e:#}"), &STOCHASTIC_SCALARS),
     };
-    let severities: Vec<f64> = ensemble
-        .samples
-        .iter()
-        .filter(|s| s.completed())
-        .map(|s| s.stick_slip_severity_pct)
-        .collect();
-    let severe = severities
-        .iter()
-        .filter(|&&s| s > SEVERE_STICK_SLIP_PCT)
-        .count();
-    let stats = &ensemble.stats.severity;
-    let values = [
-        stats.mean,
-        stats.std,
-        stats.quantiles.q025,
-        stats.quantiles.q975,
-        severe as f64 / severities.len().max(1) as f64,
-        ensemble.summary.deterministic_stick_slip_severity_pct,
-        ensemble.summary.samples as f64,
-        ensemble.summary.failed as f64,
-    ];
+    let values = stochastic_scalars(&ensemble.samples, &ensemble.summary);
     let series = if keep_samples {
+        let severities = ensemble
+            .samples
+            .iter()
+            .filter(|s| s.completed())
+            .map(|s| s.stick_slip_severity_pct)
+            .collect();
         vec![("stick_slip_severity_samples_pct".into(), severities)]
     } else {
         Vec::new()

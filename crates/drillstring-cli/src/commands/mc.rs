@@ -8,13 +8,13 @@ use crate::progress;
 use crate::table::Table;
 use anyhow::Result;
 use clap::Args;
+use drillstring::columns::{Column, Columns};
 use drillstring::config::{Case, ProcessSettings};
 use drillstring::ensemble::{
-    EnsembleStatistics, Envelope, Failure, MonteCarlo, SampleResult, SampleStatus,
-    ScalarStatistics, run_samples,
+    EnsembleStatistics, EnsembleSummary, EnsembleTiming, Envelope, MonteCarlo, SampleResult,
+    run_samples, sample_columns,
 };
-use drillstring::sde::SchemeInfo;
-use drillstring::stats::{BinnedQuantiles, finite_mean, torque_speed_envelope};
+use drillstring::stats::{BinnedQuantiles, torque_speed_envelope};
 use drillstring::stochastic::{SCHEME_NAMES, SchemeChoice};
 use drillstring::units::Dimension;
 use std::collections::BTreeMap;
@@ -73,69 +73,6 @@ pub const EXAMPLES: &str = "Examples:
 /// Completed samples per process whose traces are drawn (and exported) one by one: Fig 4.8b
 /// shows five realizations of A4, Fig 4.13 three; the bit-speed figures show the first.
 const DRAWN_SAMPLES: usize = 3;
-
-/// The summary of one process's ensemble.
-#[derive(Debug, serde::Serialize)]
-pub struct ProcessSummary {
-    /// "complete" when the ensemble ran to the end.
-    pub status: &'static str,
-    /// Samples run.
-    pub samples: u64,
-    /// Samples that failed (listed in `failures`).
-    pub failed: u64,
-    /// Failed samples with index, time and reason.
-    pub failures: Vec<Failure>,
-    /// S_ss over the stochastic window of the completed samples, %.
-    pub stick_slip_severity_pct: ScalarStatistics,
-    /// Deterministic S_ss over the same window (A4 ≡ a4m), %.
-    pub deterministic_stick_slip_severity_pct: f64,
-    /// Completed samples whose S_ss exceeds the deterministic one.
-    pub samples_above_deterministic: u64,
-    /// conv(n_s) of Eq (4.32) at n_s = 10, 100, 1000… and at the last sample, rad²/s.
-    pub convergence: Vec<(u64, f64)>,
-    /// Whether any completed sample's bit moved upward (negative axial speed).
-    pub any_axial_reversal: bool,
-    /// Time average of the ensemble mean of the cutting coefficient A4 over the window, N rad;
-    /// a stationary H gives E[A4] = a4m (Eq 4.2).
-    pub mean_cutting_coefficient_n_rad: f64,
-    /// a4m, N rad.
-    pub a4m_n_rad: f64,
-    /// The process and its parameters.
-    pub process: ProcessParameters,
-    /// Seed.
-    pub seed: u64,
-    /// SDE scheme.
-    pub scheme: SchemeInfo,
-    /// Time step Δ, s.
-    pub dt_s: f64,
-    /// Warm-up, pre-simulation and stochastic window, s.
-    pub warmup_s: f64,
-    /// Pre-simulation of H, s.
-    pub presimulation_s: f64,
-    /// Stochastic window [start, end], s.
-    pub window_s: (f64, f64),
-    /// Operating point.
-    pub top_speed_rpm: f64,
-    /// WOB, N.
-    pub weight_on_bit_n: f64,
-    /// Wall time (warm-up, samples, reduction), s.
-    pub wall_time_s: f64,
-    /// Wall time of the sample loop alone, s.
-    pub sample_loop_wall_time_s: f64,
-    /// Sample-steps per second of the sample loop.
-    pub sample_steps_per_s: f64,
-}
-
-/// Process name and parameters for the summary.
-#[derive(Debug, serde::Serialize)]
-pub struct ProcessParameters {
-    /// "ou" or "cp".
-    pub name: &'static str,
-    /// Parameter values by name.
-    pub parameters: BTreeMap<&'static str, f64>,
-    /// h of Eq (4.2).
-    pub h: f64,
-}
 
 /// Applies the flags to the case table and validates the case; a value the case rejects is
 /// reported under its flag.
@@ -231,7 +168,7 @@ pub struct Ensemble {
     /// The reduction.
     pub stats: EnsembleStatistics,
     /// The summary written to summary.json.
-    pub summary: ProcessSummary,
+    pub summary: EnsembleSummary,
     /// Output times of the traces, s (a failed sample's trace covers a prefix of them).
     pub time: Vec<f64>,
     /// Bit speed of the deterministic continuation (A4 ≡ a4m) at `time`, rad/s.
@@ -243,7 +180,7 @@ pub struct Ensemble {
 /// Runs one process's ensemble with a progress bar.
 pub fn run_ensemble(
     case: &Case,
-    key: &'static str,
+    key: &str,
     settings: &ProcessSettings,
     quiet: bool,
 ) -> Result<Ensemble> {
@@ -256,57 +193,15 @@ pub fn run_ensemble(
     let bar = progress::bar(n, &format!("{key} ensemble"), "samples", quiet);
     let loop_start = Instant::now();
     let samples = run_samples(&mc, 0..n, &|| bar.inc(1));
-    let loop_time = loop_start.elapsed().as_secs_f64().max(1e-9);
+    let loop_time = loop_start.elapsed().as_secs_f64();
     bar.finish_and_clear();
     let time = mc.output_times();
     let stats = EnsembleStatistics::new(&samples, &time);
-    let (steps, _) = mc.steps();
-    let det = mc.deterministic_severity_pct;
-    let conv = &stats.convergence;
-    let mut marks: Vec<u64> = std::iter::successors(Some(10u64), |k| Some(k * 10))
-        .take_while(|&k| k <= conv.len() as u64)
-        .collect();
-    if !conv.is_empty() {
-        marks.push(conv.len() as u64);
-    }
-    marks.dedup();
-    let process = mc.process.as_process();
-    let parameters = match *settings {
-        ProcessSettings::OrnsteinUhlenbeck { b1, b2 } => BTreeMap::from([("b1", b1), ("b2", b2)]),
-        ProcessSettings::Coupled { nu1, nu2 } => BTreeMap::from([("nu1", nu1), ("nu2", nu2)]),
-    };
-    let summary = ProcessSummary {
-        status: "complete",
-        samples: stats.samples,
-        failed: stats.failures.len() as u64,
-        failures: stats.failures.clone(),
-        stick_slip_severity_pct: stats.severity.clone(),
-        deterministic_stick_slip_severity_pct: det,
-        samples_above_deterministic: samples
-            .iter()
-            .filter(|s| s.completed() && s.stick_slip_severity_pct > det)
-            .count() as u64,
-        convergence: marks.iter().map(|&k| (k, conv[k as usize - 1])).collect(),
-        any_axial_reversal: stats.any_axial_reversal,
-        mean_cutting_coefficient_n_rad: finite_mean(&stats.cutting_coefficient.mean),
-        a4m_n_rad: case.stochastic.a4m,
-        process: ProcessParameters {
-            name: key,
-            parameters,
-            h: process.h(),
-        },
-        seed: case.stochastic.seed,
-        scheme: mc.scheme.info(),
-        dt_s: case.stochastic.dt,
-        warmup_s: case.stochastic.warmup,
-        presimulation_s: case.stochastic.presimulation,
-        window_s: (mc.start_time, mc.start_time + case.stochastic.duration),
-        top_speed_rpm: case.operation.top_speed * 30.0 / std::f64::consts::PI,
-        weight_on_bit_n: case.operation.weight_on_bit,
+    let timing = EnsembleTiming {
         wall_time_s: start.elapsed().as_secs_f64(),
         sample_loop_wall_time_s: loop_time,
-        sample_steps_per_s: (n * steps) as f64 / loop_time,
     };
+    let summary = EnsembleSummary::new(&mc, settings, &samples, &stats, timing);
     Ok(Ensemble {
         samples,
         stats,
@@ -364,122 +259,42 @@ impl Ensemble {
 
 /// Envelopes of every ensemble in one long table.
 fn envelopes_table(ensembles: &[Ensemble]) -> Result<Table> {
+    long_table(ensembles, |e| {
+        e.stats.envelope_columns(&e.deterministic_bit_speed)
+    })
+}
+
+/// The columns of every ensemble stacked, after a `process` column naming each row's ensemble.
+fn long_table(ensembles: &[Ensemble], columns: impl Fn(&Ensemble) -> Columns) -> Result<Table> {
     let mut process = Vec::new();
-    let mut t = Vec::new();
-    let mut cols: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    let mut stacked: Columns = Vec::new();
     for e in ensembles {
-        let s = &e.stats;
+        let part = columns(e);
+        let rows = part.first().map_or(0, |(_, c)| c.len());
         process.extend(std::iter::repeat_n(
             e.summary.process.name.to_string(),
-            s.time.len(),
+            rows,
         ));
-        t.extend_from_slice(&s.time);
-        for (name, env) in [
-            ("bit_speed_rad_s", &s.bit_speed),
-            ("bit_axial_speed_m_s", &s.bit_axial_speed),
-            ("torque_on_bit_n_m", &s.torque_on_bit),
-            ("cutting_coefficient_n_rad", &s.cutting_coefficient),
-        ] {
-            for (stat, values) in [
-                ("mean", &env.mean),
-                ("std", &env.std),
-                ("q025", &env.q025),
-                ("q975", &env.q975),
-            ] {
-                cols.entry(format!("{name}_{stat}"))
-                    .or_default()
-                    .extend_from_slice(values);
+        if stacked.is_empty() {
+            stacked = part;
+            continue;
+        }
+        for ((_, all), (_, more)) in stacked.iter_mut().zip(part) {
+            match (all, more) {
+                (Column::F64(a), Column::F64(b)) => a.extend(b),
+                (Column::I64(a), Column::I64(b)) => a.extend(b),
+                (Column::Str(a), Column::Str(b)) => a.extend(b),
+                (Column::Bool(a), Column::Bool(b)) => a.extend(b),
+                _ => unreachable!("every ensemble's columns have the same types"),
             }
         }
     }
-    let deterministic: Vec<f64> = ensembles
-        .iter()
-        .flat_map(|e| {
-            (0..e.stats.time.len()).map(|k| {
-                e.deterministic_bit_speed
-                    .get(k)
-                    .copied()
-                    .unwrap_or(f64::NAN)
-            })
-        })
-        .collect();
-    let mut table = Table::new()
-        .str("process", process)?
-        .f64("t_s", t)?
-        .f64("deterministic_bit_speed_rad_s", deterministic)?;
-    // Fixed column order: signal by signal, statistic by statistic.
-    for name in [
-        "bit_speed_rad_s",
-        "bit_axial_speed_m_s",
-        "torque_on_bit_n_m",
-        "cutting_coefficient_n_rad",
-    ] {
-        for stat in ["mean", "std", "q025", "q975"] {
-            let key = format!("{name}_{stat}");
-            table = table.f64(key.clone(), cols.remove(&key).unwrap_or_default())?;
-        }
-    }
-    Ok(table)
+    Table::new().str("process", process)?.with_columns(stacked)
 }
 
 /// Per-sample results of every ensemble.
 fn samples_table(ensembles: &[Ensemble]) -> Result<Table> {
-    let rows: Vec<(&str, &SampleResult)> = ensembles
-        .iter()
-        .flat_map(|e| e.samples.iter().map(move |s| (e.summary.process.name, s)))
-        .collect();
-    let status = |s: &SampleResult| match &s.status {
-        SampleStatus::Completed => "completed".to_string(),
-        SampleStatus::Failed { reason, .. } => format!("failed: {reason}"),
-    };
-    Table::new()
-        .str("process", rows.iter().map(|r| r.0.to_string()))?
-        .i64(
-            "index",
-            rows.iter().map(|r| r.1.index as i64).collect::<Vec<i64>>(),
-        )?
-        .f64(
-            "stick_slip_severity_pct",
-            rows.iter()
-                .map(|r| r.1.stick_slip_severity_pct)
-                .collect::<Vec<f64>>(),
-        )?
-        .str("status", rows.iter().map(|r| status(r.1)))?
-        .f64(
-            "failure_time_s",
-            rows.iter()
-                .map(|r| match r.1.status {
-                    SampleStatus::Failed { time, .. } => time,
-                    SampleStatus::Completed => f64::NAN,
-                })
-                .collect::<Vec<f64>>(),
-        )?
-        .f64(
-            "min_bit_speed_rad_s",
-            rows.iter().map(|r| r.1.min_bit_speed).collect::<Vec<f64>>(),
-        )?
-        .f64(
-            "max_bit_speed_rad_s",
-            rows.iter().map(|r| r.1.max_bit_speed).collect::<Vec<f64>>(),
-        )?
-        .f64(
-            "min_bit_axial_speed_m_s",
-            rows.iter()
-                .map(|r| r.1.min_bit_axial_speed)
-                .collect::<Vec<f64>>(),
-        )?
-        .f64(
-            "bit_speed_energy_rad2_s",
-            rows.iter()
-                .map(|r| r.1.bit_speed_energy)
-                .collect::<Vec<f64>>(),
-        )?
-        .f64(
-            "initial_process_value",
-            rows.iter()
-                .map(|r| r.1.initial_process_value)
-                .collect::<Vec<f64>>(),
-        )
+    long_table(ensembles, |e| sample_columns(&e.samples))
 }
 
 /// The traces of the samples drawn one by one, in one long table.
@@ -616,7 +431,7 @@ struct McSummary<'a> {
     /// "complete" when every process's ensemble ran and every output was written.
     status: &'static str,
     #[serde(flatten)]
-    processes: BTreeMap<&'static str, &'a ProcessSummary>,
+    processes: BTreeMap<&'static str, &'a EnsembleSummary>,
 }
 
 fn summary_map(ensembles: &[Ensemble]) -> McSummary<'_> {

@@ -10,7 +10,8 @@ use clap::Args;
 use drillstring::config::Case;
 use drillstring::fe::{FeModel, axial_dof, torsion_dof};
 use drillstring::mesh::{FIG_3_5_MODE, frequency_convergence};
-use drillstring::modal::{Constrained, ModalAnalysis, ModeKind};
+use drillstring::modal::{Constrained, ModalAnalysis, ModeKind, ModeTable};
+use drillstring::simulate::ModalStudy;
 use std::path::{Path, PathBuf};
 
 /// `drillstring modes`.
@@ -35,45 +36,21 @@ pub const EXAMPLES: &str = "Examples:
   drillstring modes --json
   drillstring modes my_case.toml --out modes/";
 
-/// One row of Table 3.2.
-#[derive(Debug, serde::Serialize)]
-pub struct ModeRow {
-    /// Table 3.2 number (flexible modes only, ascending frequency).
-    pub index: usize,
-    /// "torsional" or "axial".
-    #[serde(rename = "type")]
-    pub kind: ModeKind,
-    /// Natural frequency, Hz.
-    pub frequency_hz: f64,
-    /// Damping ratio, Eq (3.41).
-    pub damping_ratio: f64,
-    /// Whether the reduced model of the case keeps this mode.
-    pub in_reduced_model: bool,
-}
-
-/// What `modes --json` prints and `summary.json` holds.
+/// What `modes --json` prints and `summary.json` holds: the library's Table 3.2, marked
+/// complete.
 #[derive(Debug, serde::Serialize)]
 pub struct ModesReport {
     /// "complete" when every output was written.
     pub status: &'static str,
-    /// Flexible modes, Table 3.2 numbering.
-    pub modes: Vec<ModeRow>,
-    /// Distance above the bit where the prestressed string goes from tension to compression, m.
-    pub neutral_point_m: f64,
-    /// WOB used for the prestress, N.
-    pub weight_on_bit_n: f64,
-    /// Flexible torsional and axial modes kept by the reduced model.
-    pub reduced_model_modes: (usize, usize),
+    /// Table 3.2 and the neutral point.
+    #[serde(flatten)]
+    pub table: ModeTable,
 }
 
 /// The modal analysis of a case with the FE model it came from.
 pub struct Analysis {
-    /// The FE model.
-    fe: FeModel,
-    /// Its constrained form (the top rotation imposed).
-    constrained: Constrained,
-    /// The modes.
-    modes: ModalAnalysis,
+    /// The FE model, its constrained form, the modes and Table 3.2.
+    study: ModalStudy,
     /// Table 3.2 and the neutral point.
     pub report: ModesReport,
 }
@@ -81,50 +58,12 @@ pub struct Analysis {
 /// The modal analysis of a case; a mesh the case's memory limit does not allow, or numbers
 /// double precision cannot hold, are bad input.
 pub fn analyse(case: &Case) -> Result<Analysis> {
-    drillstring::resources::check_model(case)?;
-    let fe = FeModel::new(case)?;
-    let constrained = Constrained::new(&fe, false);
-    let modes = ModalAnalysis::new(&constrained)?;
-    let (nt, na) = (case.model.torsional_modes, case.model.axial_modes);
-    let mut seen = (0, 0);
-    let rows = modes
-        .flexible
-        .iter()
-        .enumerate()
-        .map(|(i, m)| {
-            let kept = match m.kind {
-                ModeKind::Torsional => {
-                    seen.0 += 1;
-                    seen.0 <= nt
-                }
-                ModeKind::Axial => {
-                    seen.1 += 1;
-                    seen.1 <= na
-                }
-            };
-            ModeRow {
-                index: i + 1,
-                kind: m.kind,
-                frequency_hz: m.frequency_hz(),
-                damping_ratio: m.damping_ratio,
-                in_reduced_model: kept,
-            }
-        })
-        .collect();
-    let prestress = fe.prestress(case.operation.weight_on_bit)?;
+    let study = ModalStudy::new(case)?;
     let report = ModesReport {
         status: "complete",
-        modes: rows,
-        neutral_point_m: prestress.neutral_point_above_bit,
-        weight_on_bit_n: case.operation.weight_on_bit,
-        reduced_model_modes: (nt, na),
+        table: study.table.clone(),
     };
-    Ok(Analysis {
-        fe,
-        constrained,
-        modes,
-        report,
-    })
+    Ok(Analysis { study, report })
 }
 
 /// Prints the modes kept by the reduced model (and the next few) like Table 3.2.
@@ -134,12 +73,13 @@ pub fn print_table(report: &ModesReport) {
         "{:>5}  {:<10} {:>15} {:>14}",
         "mode", "type", "frequency (Hz)", "damping ratio"
     );
-    let last_kept = report
+    let table = &report.table;
+    let last_kept = table
         .modes
         .iter()
         .rposition(|m| m.in_reduced_model)
         .unwrap_or(0);
-    for m in report.modes.iter().take(last_kept + 4) {
+    for m in table.modes.iter().take(last_kept + 4) {
         println!(
             "{:>4}{} {:<10} {:>15.4} {:>14.5}",
             m.index,
@@ -151,8 +91,8 @@ pub fn print_table(report: &ModesReport) {
     }
     println!(
         "Neutral point: {:.1} m above the bit at WOB = {:.1} kN",
-        report.neutral_point_m,
-        report.weight_on_bit_n / 1e3
+        table.neutral_point_m,
+        table.weight_on_bit_n / 1e3
     );
 }
 
@@ -183,7 +123,8 @@ pub fn run(args: &ModesArgs) -> Result<()> {
 /// Writes the mode data, figures and `summary.json` (last) into `dir`.
 pub fn write_outputs(dir: &OutputDir, case: &Case, a: &Analysis) -> Result<()> {
     let staging = dir.stage()?;
-    write_data(case, &a.fe, &a.constrained, &a.modes, staging.path())?;
+    let s = &a.study;
+    write_data(case, &s.fe, &s.constrained, &s.modes, staging.path())?;
     write_json(&staging.join(SUMMARY), &a.report)?;
     staging.commit()
 }

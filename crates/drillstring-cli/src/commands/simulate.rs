@@ -8,10 +8,7 @@ use crate::table::Table;
 use anyhow::Result;
 use clap::Args;
 use drillstring::config::Case;
-use drillstring::integrate::SolverStats;
-use drillstring::simulate::{
-    Model, ModelWarning, ResponseSummary, Simulation, simulate, summarize,
-};
+use drillstring::simulate::{Model, Simulation, SimulationReport, simulate, timeseries_columns};
 use drillstring::system::Observation;
 use drillstring::units::{Dimension, parse_quantity};
 use std::path::PathBuf;
@@ -66,42 +63,14 @@ const SHORT_RUN_WINDOW_FRACTION: f64 = 0.4;
 /// The longest window given to a shortened run, s.
 const SHORT_RUN_WINDOW_MAX_S: f64 = 100.0;
 
-/// What `summary.json` holds.
+/// What `summary.json` holds: the library's report of the run, marked complete.
 #[derive(Debug, serde::Serialize)]
-pub struct SimulationReport {
+pub struct SimulationSummary {
     /// "complete" when every output was written.
     pub status: &'static str,
-    /// The response summary over the window.
+    /// The run's report.
     #[serde(flatten)]
-    pub summary: ResponseSummary,
-    /// Window length, s.
-    pub window_s: f64,
-    /// Operating point.
-    pub top_speed_rad_s: f64,
-    /// Top speed, RPM.
-    pub top_speed_rpm: f64,
-    /// WOB, N.
-    pub weight_on_bit_n: f64,
-    /// Simulated time, s.
-    pub duration_s: f64,
-    /// "reduced" or "full".
-    pub model: String,
-    /// Whether K_g was included.
-    pub geometric_stiffness: bool,
-    /// Bit–rock law name.
-    pub law: String,
-    /// Integrator name.
-    pub solver: &'static str,
-    /// Relative and absolute tolerances.
-    pub relative_tolerance: f64,
-    /// Absolute tolerance.
-    pub absolute_tolerance: f64,
-    /// Integrator work.
-    pub solver_stats: SolverStats,
-    /// States outside the model's validity that the case reaches (also printed on stderr).
-    pub warnings: Vec<ModelWarning>,
-    /// Wall time of the integration, s.
-    pub wall_time_s: f64,
+    pub report: SimulationReport,
 }
 
 /// Applies the operating-point flags to a case table and validates the case; a value the case
@@ -203,7 +172,7 @@ fn seconds(value: &toml::Value) -> Option<f64> {
 }
 
 /// Runs one deterministic simulation with a progress bar.
-pub fn run_case(case: &Case, quiet: bool) -> Result<(Simulation, SimulationReport)> {
+pub fn run_case(case: &Case, quiet: bool) -> Result<(Simulation, SimulationSummary)> {
     let model = Model::new(case)?;
     for w in &model.warnings {
         eprintln!("warning: {w}");
@@ -219,52 +188,19 @@ pub fn run_case(case: &Case, quiet: bool) -> Result<(Simulation, SimulationRepor
         .map_err(|e| anyhow::Error::new(e).context("the deterministic simulation failed"))?;
     let wall = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    let summary = summarize(
-        &sim.observations,
-        case.operation.top_speed,
-        case.simulation.window,
-        case.simulation.stuck_speed,
-    );
-    let report = SimulationReport {
-        status: "complete",
-        summary,
-        window_s: case.simulation.window,
-        top_speed_rad_s: case.operation.top_speed,
-        top_speed_rpm: case.operation.top_speed * 30.0 / std::f64::consts::PI,
-        weight_on_bit_n: case.operation.weight_on_bit,
-        duration_s: case.simulation.duration,
-        model: case.model.kind.name().to_string(),
-        geometric_stiffness: case.model.geometric_stiffness,
-        law: case.bit_rock.name().to_string(),
-        solver: sim.method,
-        warnings: model.warnings.clone(),
-        relative_tolerance: case.simulation.relative_tolerance,
-        absolute_tolerance: case.simulation.absolute_tolerance,
-        solver_stats: sim.stats,
-        wall_time_s: wall,
-    };
-    Ok((sim, report))
+    let report = SimulationReport::new(&model, &sim, wall);
+    Ok((
+        sim,
+        SimulationSummary {
+            status: "complete",
+            report,
+        },
+    ))
 }
 
 /// The time series as a table with SI units in the column names.
 pub fn timeseries_table(obs: &[Observation]) -> Result<Table> {
-    let col = |f: fn(&Observation) -> f64| obs.iter().map(f).collect::<Vec<f64>>();
-    Table::new()
-        .f64("t_s", col(|o| o.time))?
-        .f64("top_angle_rad", col(|o| o.top_angle))?
-        .f64("top_speed_rad_s", col(|o| o.top_speed))?
-        .f64("bit_angle_rad", col(|o| o.bit_angle))?
-        .f64("bit_speed_rad_s", col(|o| o.bit_speed))?
-        .f64("twist_rad", col(|o| o.top_angle - o.bit_angle))?
-        .f64(
-            "bit_axial_displacement_m",
-            col(|o| o.bit_axial_displacement),
-        )?
-        .f64("bit_axial_speed_m_s", col(|o| o.bit_axial_speed))?
-        .f64("torque_on_bit_n_m", col(|o| o.torque_on_bit))?
-        .f64("weight_on_bit_n", col(|o| o.weight_on_bit))?
-        .f64("depth_of_cut_m_per_rad", col(|o| o.depth_of_cut))?
-        .f64("top_torque_n_m", col(|o| o.top_torque))
+    Table::new().with_columns(timeseries_columns(obs))
 }
 
 /// Writes the run's files and figures into `dir`, `summary.json` last (see [`OutputDir`]).
@@ -272,11 +208,16 @@ pub fn write_outputs(
     dir: &OutputDir,
     case: &Case,
     sim: &Simulation,
-    report: &SimulationReport,
+    report: &SimulationSummary,
 ) -> Result<()> {
     let staging = dir.stage()?;
     timeseries_table(&sim.observations)?.write_parquet(&staging.join("timeseries.parquet"))?;
-    figures::render_simulation_figures(case, &sim.observations, &report.summary, staging.path())?;
+    figures::render_simulation_figures(
+        case,
+        &sim.observations,
+        &report.report.summary,
+        staging.path(),
+    )?;
     write_json(&staging.join(SUMMARY), report)?;
     staging.commit()
 }
@@ -289,13 +230,14 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         .map(|dir| OutputDir::prepare(dir, "simulate", args.force))
         .transpose()?;
     let case = case_with_flags(args.case.table()?, args)?;
-    let (sim, report) = run_case(&case, args.json)?;
+    let (sim, summary) = run_case(&case, args.json)?;
     if let Some(dir) = &out {
-        write_outputs(dir, &case, &sim, &report)?;
+        write_outputs(dir, &case, &sim, &summary)?;
     }
     if args.json {
-        return print_json(&report);
+        return print_json(&summary);
     }
+    let report = &summary.report;
     let s = &report.summary;
     println!(
         "{} model, {} law, Ω = {:.1} RPM, WOB = {:.1} kN, {} s",

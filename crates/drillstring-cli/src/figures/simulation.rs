@@ -10,8 +10,8 @@ use crate::plot::{Figure, Panel, Series, Style, render};
 use anyhow::Result;
 use drillstring::bit_rock::{BitRockLaw, law_from_settings};
 use drillstring::config::Case;
-use drillstring::simulate::{MIN_DOMINANT_FREQUENCY_HZ, ResponseSummary, spectral_segment};
-use drillstring::stats::{Psd, dominant_frequency, welch_psd};
+use drillstring::simulate::{MIN_DOMINANT_FREQUENCY_HZ, ResponseSummary, bit_spectra};
+use drillstring::stats::{Psd, dominant_frequency};
 use drillstring::system::Observation;
 use std::f64::consts::PI;
 use std::path::Path;
@@ -86,15 +86,6 @@ impl<'a> History<'a> {
         match (self.obs.first(), self.obs.last()) {
             (Some(a), Some(b)) => (a.time, b.time),
             _ => (0.0, 0.0),
-        }
-    }
-
-    fn sample_rate_hz(&self) -> f64 {
-        let (t0, t1) = self.span();
-        if self.obs.len() > 1 && t1 > t0 {
-            (self.obs.len() - 1) as f64 / (t1 - t0)
-        } else {
-            1.0
         }
     }
 }
@@ -319,13 +310,7 @@ fn psd_panel(psd: &Psd, y_label: &str, color: usize) -> Panel {
 }
 
 fn psd(h: &History<'_>) -> Figure {
-    let fs = h.sample_rate_hz();
-    let spectrum = |x: Vec<f64>| {
-        let segment = spectral_segment(x.len(), fs);
-        welch_psd(&x, fs, segment)
-    };
-    let rotation = spectrum(h.column(|o| o.bit_speed));
-    let axial = spectrum(h.column(|o| o.bit_axial_speed));
+    let (rotation, axial) = bit_spectra(h.obs, f64::NEG_INFINITY);
     Figure {
         title: h.title("Power spectral density"),
         panels: vec![
