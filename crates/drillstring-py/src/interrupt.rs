@@ -12,18 +12,28 @@ use std::time::{Duration, Instant};
 pub const CHECK_INTERVAL: Duration = Duration::from_millis(50);
 
 /// Where a run reports how far it is.
-pub enum Progress {
+enum Sink {
     /// Nowhere.
     Silent,
     /// `callback(done, total)`.
-    Callback(Py<PyAny>, f64),
+    Callback(Py<PyAny>),
     /// A tqdm bar (`tqdm.auto`, a widget in Jupyter), closed at the end.
     Bar(Py<PyAny>),
 }
 
+/// How far a run is, reported to where the caller asked.
+pub struct Progress {
+    sink: Sink,
+    total: f64,
+    /// Whether `done` and `total` count whole things (samples, points), given to Python as
+    /// ints, rather than simulated seconds.
+    counted: bool,
+}
+
 impl Progress {
     /// `progress` as given: None or False (silent), True (a tqdm bar) or a callable taking
-    /// `(done, total)`; `total` is counted in `unit`.
+    /// `(done, total)`; `total` is counted in `unit` ("s" for simulated seconds, otherwise whole
+    /// things such as "samples").
     pub fn new(
         py: Python<'_>,
         progress: Option<&Bound<'_, PyAny>>,
@@ -31,22 +41,29 @@ impl Progress {
         unit: &str,
         description: &str,
     ) -> PyResult<Progress> {
+        let counted = unit != "s";
+        let with = |sink| Progress {
+            sink,
+            total,
+            counted,
+        };
         let Some(p) = progress.filter(|p| !p.is_none()) else {
-            return Ok(Progress::Silent);
+            return Ok(with(Sink::Silent));
         };
         if p.is_instance_of::<PyBool>() {
             if !p.extract::<bool>()? {
-                return Ok(Progress::Silent);
+                return Ok(with(Sink::Silent));
             }
             let tqdm = py.import("tqdm.auto").map_err(|_| {
                 PyImportError::new_err("progress=True needs tqdm (pip install tqdm)")
             })?;
             let kwargs = PyDict::new(py);
-            kwargs.set_item("total", total)?;
+            // A bar shows whole seconds: tqdm prints a float's every digit.
+            kwargs.set_item("total", total.ceil() as u64)?;
             kwargs.set_item("unit", unit)?;
             kwargs.set_item("desc", description)?;
             let bar = tqdm.getattr("tqdm")?.call((), Some(&kwargs))?;
-            return Ok(Progress::Bar(bar.unbind()));
+            return Ok(with(Sink::Bar(bar.unbind())));
         }
         if !p.is_callable() {
             return Err(PyValueError::new_err(format!(
@@ -54,17 +71,21 @@ impl Progress {
                 p.repr()?
             )));
         }
-        Ok(Progress::Callback(p.clone().unbind(), total))
+        Ok(with(Sink::Callback(p.clone().unbind())))
     }
 
     /// Reports `done` units; an exception from the callback stops the run.
     pub fn update(&self, py: Python<'_>, done: f64) -> PyResult<()> {
-        match self {
-            Progress::Silent => Ok(()),
-            Progress::Callback(f, total) => f.call1(py, (done, *total)).map(drop),
-            Progress::Bar(bar) => {
+        match &self.sink {
+            Sink::Silent => Ok(()),
+            Sink::Callback(f) => {
+                let total = amount(py, self.total, self.counted);
+                f.call1(py, (amount(py, done, self.counted), total))
+                    .map(drop)
+            }
+            Sink::Bar(bar) => {
                 let bar = bar.bind(py);
-                bar.setattr("n", done)?;
+                bar.setattr("n", done.floor() as u64)?;
                 bar.call_method0("refresh").map(drop)
             }
         }
@@ -72,9 +93,9 @@ impl Progress {
 
     /// Closes a bar (also after an error, so a notebook is not left with a stale one).
     pub fn close(&self, py: Python<'_>) -> PyResult<()> {
-        match self {
-            Progress::Bar(bar) => bar.call_method0(py, "close").map(drop),
-            Progress::Silent | Progress::Callback(..) => Ok(()),
+        match &self.sink {
+            Sink::Bar(bar) => bar.call_method0(py, "close").map(drop),
+            Sink::Silent | Sink::Callback(..) => Ok(()),
         }
     }
 }
@@ -165,4 +186,13 @@ impl Pool {
             Pool::Own(pool) => pool.install(work),
         }
     }
+}
+
+/// `x` as a Python int when it counts whole things, else as a float.
+fn amount(py: Python<'_>, x: f64, counted: bool) -> Bound<'_, PyAny> {
+    match counted {
+        true => (x.round() as u64).into_pyobject(py).map(Bound::into_any),
+        false => x.into_pyobject(py).map(Bound::into_any),
+    }
+    .unwrap_or_else(|never| match never {})
 }
