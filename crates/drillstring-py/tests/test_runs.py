@@ -78,6 +78,11 @@ def test_simulate_returns_frames_and_spectra():
     f, p = spectra["frequency_hz"], spectra["bit_speed_psd_rad2_s2_per_hz"]
     # The stick-slip cycle dominates the bit-speed spectrum (≈ 0.17 Hz at 100 kN).
     assert f[np.argmax(p[1:]) + 1] == pytest.approx(run.summary["dominant_frequency_hz"], abs=0.02)
+
+
+def test_results_become_polars_and_pandas_frames():
+    run = ds.simulate(ds.Case.from_toml(SHORT_SIMULATION))
+    t = run.timeseries["t_s"]
     pl = pytest.importorskip("polars")
     frame = run.to_polars()
     assert isinstance(frame, pl.DataFrame) and frame.height == len(t)
@@ -129,6 +134,13 @@ def test_monte_carlo_reports_progress_to_a_callable(ensemble_case):
     ds.monte_carlo(ds.Case.load(ensemble_case), samples=48, threads=1, progress=lambda done, total: seen.append((done, total)))
     assert seen and seen[-1] == (48, 48)
     assert [d for d, _ in seen] == sorted(d for d, _ in seen)
+
+
+def test_monte_carlo_draws_a_tqdm_bar(ensemble_case, capsys):
+    pytest.importorskip("tqdm")
+    mc = ds.monte_carlo(ds.Case.load(ensemble_case), samples=32, threads=1, progress=True)
+    assert mc.summary["samples"] == 32
+    assert "32/32" in capsys.readouterr().err
 
 
 def test_monte_carlo_rejects_bad_arguments(ensemble_case):
