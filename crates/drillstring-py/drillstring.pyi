@@ -135,6 +135,18 @@ class StabilityMap:
     def to_pandas(self) -> Any:
         """The table as a pandas DataFrame (needs pandas)."""
 
+class Sweep:
+    """A parameter sweep: the scalars of a run (or an ensemble) of each case of the sweep."""
+
+    @property
+    def table(self) -> Columns:
+        """One row per case: `case`, each swept key (its value as text), the case's scalars
+        (the columns of `sweep.parquet`) and `status`."""
+    def to_polars(self) -> Any:
+        """The table as a polars DataFrame (needs polars)."""
+    def to_pandas(self) -> Any:
+        """The table as a pandas DataFrame (needs pandas)."""
+
 def modes(case: Case) -> Modes:
     """The modal analysis of `case`: Table 3.2 and the neutral point."""
 
@@ -168,3 +180,17 @@ def map(
     """The stability map of `case` over `wob` (kN, or strings with a unit) x `rpm` (RPM, or
     strings with a unit): the same points as `drillstring map`. Deterministic without `samples`;
     with `samples`, an ensemble of `process` at every point."""
+
+def sweep(
+    case: Case,
+    set: Dict[str, Sequence[Union[float, int, str, bool]]],
+    zip: bool = False,
+    samples: Optional[int] = None,
+    seed: Optional[int] = None,
+    threads: Optional[int] = None,
+    progress: Progress = None,
+) -> Sweep:
+    """A sweep of `case` over case-file keys, e.g. `sweep(case, {"damping.alpha": [0.1, 0.4]})`:
+    the same cases as `drillstring sweep --set damping.alpha=0.1,0.4`. Several keys run their
+    product, or with `zip=True` their i-th values together. Deterministic without `samples`;
+    with `samples`, an ensemble of each case's `stochastic.process`."""

@@ -102,7 +102,7 @@ impl Case {
 }
 
 /// A Python value as a case-file value; anything else is bad input naming the key.
-fn toml_value(key: &str, value: &Bound<'_, PyAny>) -> Result<toml::Value, Error> {
+pub fn toml_value(key: &str, value: &Bound<'_, PyAny>) -> Result<toml::Value, Error> {
     if value.is_instance_of::<PyBool>() {
         Ok(toml::Value::Boolean(value.extract()?))
     } else if value.is_instance_of::<PyInt>() {

@@ -29,10 +29,12 @@ fn drillstring_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<runs::Simulation>()?;
     m.add_class::<runs::MonteCarlo>()?;
     m.add_class::<runs::StabilityMap>()?;
+    m.add_class::<runs::Sweep>()?;
     m.add_function(wrap_pyfunction!(runs::modes, m)?)?;
     m.add_function(wrap_pyfunction!(runs::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(runs::monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(runs::map, m)?)?;
+    m.add_function(wrap_pyfunction!(runs::sweep, m)?)?;
     // Linear stability (`stability(case, rpm=[...])`) is registered here once the library's
     // `stability` module exists.
     Ok(())

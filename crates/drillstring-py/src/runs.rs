@@ -1,8 +1,8 @@
-//! The engine's calls — `modes`, `simulate`, `monte_carlo`, `map` — and the result classes they
+//! The engine's calls — `modes`, `simulate`, `monte_carlo`, `map`, `sweep` — and the result classes they
 //! return. Each call validates like the CLI, runs without the GIL, stops on Ctrl-C between
 //! chunks, and returns the library's own summaries and columns.
 
-use crate::case::Case;
+use crate::case::{Case, toml_value};
 use crate::convert::{columns_dict, pandas_frame, polars_frame, to_python};
 use crate::errors::Error;
 use crate::interrupt::{Pool, Progress, Watch};
@@ -17,7 +17,7 @@ use drillstring::simulate::{
 };
 use drillstring::study::{
     Axis, Combination, DETERMINISTIC_SCALARS, STOCHASTIC_SCALARS, Study, StudyPoint,
-    deterministic_scalars, set_key, stochastic_scalars,
+    deterministic_scalars, set_key, stochastic_scalars, value_label,
 };
 use drillstring::system::Observation;
 use drillstring::units::{Dimension, parse_quantity};
@@ -554,6 +554,124 @@ pub fn map(
         severity,
         wob_kn,
         rpm: rpm_values,
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// sweep
+
+/// A parameter sweep: the scalars of a run (or an ensemble) of each case of the sweep.
+#[pyclass(frozen, module = "drillstring")]
+pub struct Sweep {
+    table: Py<PyDict>,
+}
+
+#[pymethods]
+impl Sweep {
+    /// One row per case, in sweep order: `case`, each swept key (its value as text), the
+    /// case's scalars (the columns of `sweep.parquet`, plus the stuck fraction and solver steps
+    /// of a deterministic sweep) and `status`.
+    #[getter]
+    fn table(&self, py: Python<'_>) -> Py<PyDict> {
+        self.table.clone_ref(py)
+    }
+
+    /// The table as a polars DataFrame (needs polars).
+    fn to_polars<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        polars_frame(py, &self.table)
+    }
+
+    /// The table as a pandas DataFrame (needs pandas).
+    fn to_pandas<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        pandas_frame(py, &self.table)
+    }
+}
+
+/// A sweep of `case` over case-file keys, e.g. `sweep(case, {"damping.alpha": [0.1, 0.4]})`:
+/// the same cases as `drillstring sweep --set damping.alpha=0.1,0.4`. Several keys run their
+/// product, or with `zip=True` their i-th values together. Deterministic without `samples`;
+/// with `samples`, an ensemble of each case's `stochastic.process`.
+#[pyfunction]
+#[pyo3(signature = (case, set, zip = false, samples = None, seed = None, threads = None, progress = None))]
+#[allow(clippy::too_many_arguments)] // the keyword arguments of the Python function
+pub fn sweep(
+    py: Python<'_>,
+    case: &Case,
+    set: &Bound<'_, PyDict>,
+    zip: bool,
+    samples: Option<u64>,
+    seed: Option<u64>,
+    threads: Option<usize>,
+    progress: Option<&Bound<'_, PyAny>>,
+) -> Result<Sweep, Error> {
+    let mut table = case.table.clone();
+    if let Some(n) = samples {
+        set_key(&mut table, "stochastic.samples", integer("samples", n)?)?;
+    }
+    if let Some(s) = seed {
+        set_key(&mut table, "stochastic.seed", integer("seed", s)?)?;
+    }
+    let axes = set
+        .iter()
+        .map(|(key, values)| {
+            let key: String = key.extract()?;
+            let values: Vec<Bound<'_, PyAny>> = values.extract().map_err(|_| {
+                Error::BadInput(format!(
+                    "`{key}`: the values must be a list, e.g. [0.1, 0.4]"
+                ))
+            })?;
+            let values = values
+                .iter()
+                .map(|v| toml_value(&key, v))
+                .collect::<Result<_, _>>()?;
+            Ok(Axis { key, values })
+        })
+        .collect::<Result<Vec<_>, Error>>()?;
+    let combination = if zip {
+        Combination::Zip
+    } else {
+        Combination::Product
+    };
+    let keys: Vec<String> = axes.iter().map(|a| a.key.clone()).collect();
+    let points = Study::new(table, axes, combination)?.points()?;
+    let pool = Pool::new(threads)?;
+    let (names, rows): (&[&str], _) = match samples {
+        Some(n) => {
+            let total = (n * points.len() as u64) as f64;
+            let progress = Progress::new(py, progress, total, "samples", "stochastic sweep")?;
+            let rows = stochastic_points(py, &points, &pool, &progress, n as f64);
+            progress.close(py)?;
+            (&STOCHASTIC_SCALARS, rows?)
+        }
+        None => {
+            let total = points.len() as f64;
+            let progress = Progress::new(py, progress, total, "cases", "sweep")?;
+            let rows = deterministic_points(py, &points, &pool, &progress);
+            progress.close(py)?;
+            (&DETERMINISTIC_SCALARS, rows?)
+        }
+    };
+    let mut columns: Columns = vec![(
+        "case".into(),
+        Column::I64(points.iter().map(|p| p.index as i64).collect()),
+    )];
+    for (k, key) in keys.into_iter().enumerate() {
+        let labels = points
+            .iter()
+            .map(|p| value_label(&p.coordinates[k].1))
+            .collect();
+        columns.push((key, Column::Str(labels)));
+    }
+    for (k, name) in names.iter().enumerate() {
+        let values = rows.iter().map(|r: &(Vec<f64>, String)| r.0[k]).collect();
+        columns.push((name.to_string(), Column::F64(values)));
+    }
+    columns.push((
+        "status".into(),
+        Column::Str(rows.iter().map(|r| r.1.clone()).collect()),
+    ));
+    Ok(Sweep {
+        table: columns_dict(py, columns)?,
     })
 }
 

@@ -168,3 +168,22 @@ def test_map_is_the_programs_map(cli, tmp_path):
     assert grid.severity.shape == (1, 2)
     # Onset of stick-slip between 68 and 70 kN (Section 5): none at 60 kN, severe at 100 kN.
     assert grid.severity[0, 0] < 10 < 50 < grid.severity[0, 1]
+
+
+def test_sweep_is_the_programs_sweep(cli, tmp_path):
+    path = tmp_path / "case.toml"
+    path.write_text(SHORT_SIMULATION)
+    swept = ds.sweep(ds.Case.load(path), {"damping.alpha": [0.1, 0.4], "operation.weight_on_bit": ["100 kN"]})
+    cli("sweep", path, "--set", "damping.alpha=0.1,0.4", "--set", "operation.weight_on_bit=100 kN", "--quiet", "--out", tmp_path / "sweep")
+    program = parquet(tmp_path / "sweep/sweep.parquet")
+    assert set(program) <= set(swept.table)
+    for name, values in program.items():
+        assert_same_bits(swept.table[name], values, name)
+    assert swept.table["damping.alpha"] == ["0.1", "0.4"]
+
+
+def test_sweep_rejects_what_the_program_rejects():
+    with pytest.raises(ValueError, match="damping.alpa"):
+        ds.sweep(ds.Case.default(), {"damping.alpa": [0.1]})
+    with pytest.raises(ValueError, match="must be a list"):
+        ds.sweep(ds.Case.default(), {"damping.alpha": 0.1})
