@@ -14,8 +14,8 @@ mod runs;
 
 use pyo3::prelude::*;
 
-/// The drill-string vibration engine: cases, modes, deterministic runs, Monte Carlo ensembles and
-/// stability maps.
+/// The drill-string vibration engine: cases, modes, deterministic runs, Monte Carlo ensembles,
+/// stability maps and sweeps.
 #[pymodule]
 #[pyo3(name = "drillstring")]
 fn drillstring_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -35,7 +35,5 @@ fn drillstring_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(runs::monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(runs::map, m)?)?;
     m.add_function(wrap_pyfunction!(runs::sweep, m)?)?;
-    // Linear stability (`stability(case, rpm=[...])`) is registered here once the library's
-    // `stability` module exists.
     Ok(())
 }
