@@ -135,6 +135,24 @@ class StabilityMap:
     def to_pandas(self) -> Any:
         """The table as a pandas DataFrame (needs pandas)."""
 
+class Stability:
+    """Linear stability of steady drilling: per top speed, a scan of W̄ob with every crossing of
+    the imaginary axis and the onset of stick-slip (the first destabilizing Hopf crossing)."""
+
+    @property
+    def table(self) -> Columns:
+        """One row per top speed: `rpm`, `onset_wob_kn` (NaN without an onset in the range),
+        `onset_frequency_hz`, `onset_mode` (Table 3.2 number, 0 without an onset) and
+        `hidden_instabilities` (full-model instabilities a reduced analysis misses)."""
+    @property
+    def scans(self) -> List[Dict[str, Any]]:
+        """Every scan in full: points, skipped values, crossings with their modes, hidden
+        instabilities."""
+    def to_polars(self) -> Any:
+        """The table as a polars DataFrame (needs polars)."""
+    def to_pandas(self) -> Any:
+        """The table as a pandas DataFrame (needs pandas)."""
+
 class Sweep:
     """A parameter sweep: the scalars of a run (or an ensemble) of each case of the sweep."""
 
@@ -180,6 +198,15 @@ def map(
     """The stability map of `case` over `wob` (kN, or strings with a unit) x `rpm` (RPM, or
     strings with a unit): the same points as `drillstring map`. Deterministic without `samples`;
     with `samples`, an ensemble of `process` at every point."""
+
+def stability(
+    case: Case,
+    rpm: Sequence[Union[float, str]],
+    wob: Optional[Sequence[Union[float, str]]] = None,
+) -> Stability:
+    """Linear stability of `case`'s model at each top speed of `rpm` (RPM, or strings with a
+    unit): a scan of W̄ob over `wob` (kN, or strings with a unit), by default from the law's
+    drilling threshold to the weight of the bottom section, with the onset of stick-slip."""
 
 def sweep(
     case: Case,

@@ -6,6 +6,7 @@
 use drillstring::config::ConfigError;
 use drillstring::ensemble::EnsembleError;
 use drillstring::simulate::{ModelError, SimulationError as RunError};
+use drillstring::stability::StabilityError;
 use drillstring::study::StudyError;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -53,6 +54,12 @@ impl From<ConfigError> for Error {
 
 impl From<StudyError> for Error {
     fn from(e: StudyError) -> Error {
+        Error::BadInput(e.to_string())
+    }
+}
+
+impl From<StabilityError> for Error {
+    fn from(e: StabilityError) -> Error {
         Error::BadInput(e.to_string())
     }
 }

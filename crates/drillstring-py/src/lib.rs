@@ -15,7 +15,7 @@ mod runs;
 use pyo3::prelude::*;
 
 /// The drill-string vibration engine: cases, modes, deterministic runs, Monte Carlo ensembles,
-/// stability maps and sweeps.
+/// stability maps, linear stability and sweeps.
 #[pymodule]
 #[pyo3(name = "drillstring")]
 fn drillstring_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -29,11 +29,13 @@ fn drillstring_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<runs::Simulation>()?;
     m.add_class::<runs::MonteCarlo>()?;
     m.add_class::<runs::StabilityMap>()?;
+    m.add_class::<runs::StabilityScans>()?;
     m.add_class::<runs::Sweep>()?;
     m.add_function(wrap_pyfunction!(runs::modes, m)?)?;
     m.add_function(wrap_pyfunction!(runs::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(runs::monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(runs::map, m)?)?;
+    m.add_function(wrap_pyfunction!(runs::stability, m)?)?;
     m.add_function(wrap_pyfunction!(runs::sweep, m)?)?;
     Ok(())
 }

@@ -1,4 +1,4 @@
-//! The engine's calls — `modes`, `simulate`, `monte_carlo`, `map`, `sweep` — and the result classes they
+//! The engine's calls — `modes`, `simulate`, `monte_carlo`, `map`, `stability`, `sweep` — and the result classes they
 //! return. Each call validates like the CLI, runs without the GIL, stops on Ctrl-C between
 //! chunks, and returns the library's own summaries and columns.
 
@@ -15,6 +15,7 @@ use drillstring::ensemble::{
 use drillstring::simulate::{
     ModalStudy, Model, SimulationError as RunError, SimulationReport, bit_spectra, simulate_until,
 };
+use drillstring::stability::scan_weight_on_bit;
 use drillstring::study::{
     Axis, Combination, DETERMINISTIC_SCALARS, STOCHASTIC_SCALARS, Study, StudyPoint,
     deterministic_scalars, set_key, stochastic_scalars, value_label,
@@ -554,6 +555,120 @@ pub fn map(
         severity,
         wob_kn,
         rpm: rpm_values,
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// stability
+
+/// Linear stability of steady drilling (SPEC §8): for each top speed, a scan of W̄ob with every
+/// crossing of the imaginary axis and the onset of stick-slip (the first destabilizing Hopf
+/// crossing).
+#[pyclass(frozen, name = "Stability", module = "drillstring")]
+pub struct StabilityScans {
+    table: Py<PyDict>,
+    scans: Py<PyAny>,
+}
+
+#[pymethods]
+impl StabilityScans {
+    /// One row per top speed: `rpm`, the onset `onset_wob_kn` (NaN when the range has none),
+    /// the frequency `onset_frequency_hz` and Table 3.2 number `onset_mode` of the crossing
+    /// pair (0 without an onset), and `hidden_instabilities`, the full-model instabilities a
+    /// reduced analysis misses.
+    #[getter]
+    fn table(&self, py: Python<'_>) -> Py<PyDict> {
+        self.table.clone_ref(py)
+    }
+
+    /// Every scan in full: per top speed its points (unstable count, leading eigenvalues),
+    /// skipped values, crossings with their modes, and the hidden instabilities.
+    #[getter]
+    fn scans(&self, py: Python<'_>) -> Py<PyAny> {
+        self.scans.clone_ref(py)
+    }
+
+    /// The table as a polars DataFrame (needs polars).
+    fn to_polars<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        polars_frame(py, &self.table)
+    }
+
+    /// The table as a pandas DataFrame (needs pandas).
+    fn to_pandas<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        pandas_frame(py, &self.table)
+    }
+}
+
+/// Linear stability of `case`'s model (its `model.kind`) at each top speed of `rpm` (RPM, or
+/// strings with a unit): a scan of W̄ob over `wob` (kN, or strings with a unit), or by default
+/// from the law's drilling threshold to the weight of the bottom section, with the onset of
+/// stick-slip. Speeds run in parallel, a few between checks for Ctrl-C.
+#[pyfunction]
+#[pyo3(signature = (case, rpm, wob = None))]
+pub fn stability(
+    py: Python<'_>,
+    case: &Case,
+    rpm: Vec<Bound<'_, PyAny>>,
+    wob: Option<Vec<Bound<'_, PyAny>>>,
+) -> Result<StabilityScans, Error> {
+    let rpm_values = grid("rpm", &rpm, Dimension::AngularSpeed, "rpm", PI / 30.0)?;
+    let newtons = match wob {
+        Some(w) => Some(
+            grid("wob", &w, Dimension::Force, "kN", 1e3)?
+                .iter()
+                .map(|w| w * 1e3)
+                .collect::<Vec<f64>>(),
+        ),
+        None => None,
+    };
+    let case = &case.case;
+    let model = py.detach(|| Model::new(case))?;
+    let speeds: Vec<f64> = rpm_values.iter().map(|r| r * PI / 30.0).collect();
+    let mut scans = Vec::with_capacity(speeds.len());
+    for chunk in speeds.chunks(rayon::current_num_threads()) {
+        let part =
+            py.detach(|| scan_weight_on_bit(&model, case.model.kind, chunk, newtons.as_deref()))?;
+        scans.extend(part);
+        py.check_signals()?;
+    }
+    let onsets: Vec<_> = scans.iter().map(|s| s.scan.onset()).collect();
+    let columns: Columns = vec![
+        ("rpm".into(), Column::F64(rpm_values)),
+        (
+            "onset_wob_kn".into(),
+            Column::F64(
+                onsets
+                    .iter()
+                    .map(|c| c.map_or(f64::NAN, |c| c.at / 1e3))
+                    .collect(),
+            ),
+        ),
+        (
+            "onset_frequency_hz".into(),
+            Column::F64(
+                onsets
+                    .iter()
+                    .map(|c| c.map_or(f64::NAN, |c| c.eigenpair.frequency_hz))
+                    .collect(),
+            ),
+        ),
+        (
+            "onset_mode".into(),
+            Column::I64(
+                onsets
+                    .iter()
+                    .map(|c| c.map_or(0, |c| c.eigenpair.mode.mode_number as i64))
+                    .collect(),
+            ),
+        ),
+        (
+            "hidden_instabilities".into(),
+            Column::I64(scans.iter().map(|s| s.hidden.len() as i64).collect()),
+        ),
+    ];
+    Ok(StabilityScans {
+        table: columns_dict(py, columns)?,
+        scans: to_python(py, &scans)?,
     })
 }
 

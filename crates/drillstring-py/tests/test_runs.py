@@ -187,3 +187,28 @@ def test_sweep_rejects_what_the_program_rejects():
         ds.sweep(ds.Case.default(), {"damping.alpa": [0.1]})
     with pytest.raises(ValueError, match="must be a list"):
         ds.sweep(ds.Case.default(), {"damping.alpha": 0.1})
+
+
+def test_stability_finds_the_onset_of_stick_slip_between_68_and_70_kn():
+    # Section 5 of the specification: at 95.5 RPM the onset lies between 68 and 70 kN; it is
+    # the Hopf crossing of the first torsional mode (≈ 0.196 Hz, Table 3.2), at 120 RPM too.
+    result = ds.stability(ds.Case.default(), rpm=[95.5, "120 rpm"])
+    table = result.table
+    assert list(table["rpm"]) == [95.5, 120.0]
+    assert 68.0 <= table["onset_wob_kn"][0] <= 70.0, table["onset_wob_kn"]
+    assert np.isfinite(table["onset_wob_kn"][1])
+    assert all(0.19 <= f <= 0.20 for f in table["onset_frequency_hz"])
+    assert list(table["onset_mode"]) == [1, 1]
+    onset = result.scans[0]["scan"]["crossings"][0]
+    assert onset["direction"] == "destabilizing" and onset["hopf"] is True
+    assert onset["at"] == table["onset_wob_kn"][0] * 1e3
+
+
+def test_stability_over_a_given_grid_and_its_bad_input():
+    below = ds.stability(ds.Case.default(), rpm=[95.5], wob=[60, 65, "67 kN"])
+    assert np.isnan(below.table["onset_wob_kn"][0])
+    assert len(below.scans[0]["scan"]["points"]) == 3
+    with pytest.raises(ValueError, match="rpm"):
+        ds.stability(ds.Case.default(), rpm=[])
+    with pytest.raises(ValueError, match="rpm"):
+        ds.stability(ds.Case.default(), rpm=[-5])
