@@ -199,14 +199,10 @@ def map(
     strings with a unit): the same points as `drillstring map`. Deterministic without `samples`;
     with `samples`, an ensemble of `process` at every point."""
 
-def stability(
-    case: Case,
-    rpm: Sequence[Union[float, str]],
-    wob: Optional[Sequence[Union[float, str]]] = None,
-) -> Stability:
+def stability(case: Case, rpm: Sequence[Union[float, str]]) -> Stability:
     """Linear stability of `case`'s model at each top speed of `rpm` (RPM, or strings with a
-    unit): a scan of W̄ob over `wob` (kN, or strings with a unit), by default from the law's
-    drilling threshold to the weight of the bottom section, with the onset of stick-slip."""
+    unit): a scan of W̄ob from the law's drilling threshold to the weight of the bottom section
+    with the onset of stick-slip, as `drillstring stability --rpm ...` scans it."""
 
 def sweep(
     case: Case,

@@ -600,34 +600,22 @@ impl StabilityScans {
 }
 
 /// Linear stability of `case`'s model (its `model.kind`) at each top speed of `rpm` (RPM, or
-/// strings with a unit): a scan of W̄ob over `wob` (kN, or strings with a unit), or by default
-/// from the law's drilling threshold to the weight of the bottom section, with the onset of
-/// stick-slip. Speeds run in parallel, a few between checks for Ctrl-C.
+/// strings with a unit): a scan of W̄ob from the law's drilling threshold to the weight of the
+/// bottom section with the onset of stick-slip, as `drillstring stability --rpm …` scans it.
+/// Speeds run in parallel, a few between checks for Ctrl-C.
 #[pyfunction]
-#[pyo3(signature = (case, rpm, wob = None))]
 pub fn stability(
     py: Python<'_>,
     case: &Case,
     rpm: Vec<Bound<'_, PyAny>>,
-    wob: Option<Vec<Bound<'_, PyAny>>>,
 ) -> Result<StabilityScans, Error> {
     let rpm_values = grid("rpm", &rpm, Dimension::AngularSpeed, "rpm", PI / 30.0)?;
-    let newtons = match wob {
-        Some(w) => Some(
-            grid("wob", &w, Dimension::Force, "kN", 1e3)?
-                .iter()
-                .map(|w| w * 1e3)
-                .collect::<Vec<f64>>(),
-        ),
-        None => None,
-    };
     let case = &case.case;
     let model = py.detach(|| Model::new(case))?;
     let speeds: Vec<f64> = rpm_values.iter().map(|r| r * PI / 30.0).collect();
     let mut scans = Vec::with_capacity(speeds.len());
     for chunk in speeds.chunks(rayon::current_num_threads()) {
-        let part =
-            py.detach(|| scan_weight_on_bit(&model, case.model.kind, chunk, newtons.as_deref()))?;
+        let part = py.detach(|| scan_weight_on_bit(&model, case.model.kind, chunk, None))?;
         scans.extend(part);
         py.check_signals()?;
     }

@@ -204,10 +204,17 @@ def test_stability_finds_the_onset_of_stick_slip_between_68_and_70_kn():
     assert onset["at"] == table["onset_wob_kn"][0] * 1e3
 
 
-def test_stability_over_a_given_grid_and_its_bad_input():
-    below = ds.stability(ds.Case.default(), rpm=[95.5], wob=[60, 65, "67 kN"])
-    assert np.isnan(below.table["onset_wob_kn"][0])
-    assert len(below.scans[0]["scan"]["points"]) == 3
+def test_stability_is_the_programs_stability(cli_json):
+    result = ds.stability(ds.Case.default(), rpm=[60, 95.5])
+    program = cli_json("stability", "--rpm", "60,95.5")
+    # The program reports Ω converted back from rad/s; both scan the same Ω = rpm·π/30.
+    assert [s["fixed_value"] for s in program["scans"]] == pytest.approx(list(result.table["rpm"]), rel=1e-15)
+    assert [s["onset"] for s in program["scans"]] == list(result.table["onset_wob_kn"])
+    assert [s["onset_frequency_hz"] for s in program["scans"]] == list(result.table["onset_frequency_hz"])
+    assert [len(s["hidden_instabilities"]) for s in program["scans"]] == list(result.table["hidden_instabilities"])
+
+
+def test_stability_rejects_an_empty_or_negative_speed():
     with pytest.raises(ValueError, match="rpm"):
         ds.stability(ds.Case.default(), rpm=[])
     with pytest.raises(ValueError, match="rpm"):
