@@ -13,10 +13,12 @@
 use crate::bit_rock::{BitRockLaw, LaneLaw, TuckerWang, law_from_settings};
 use crate::config::{BitRockSettings, Case, ProcessSettings};
 use crate::integrate::{IntegrationError, StateSpan, solve};
+use crate::lanes::{InstructionSet, Lanes, Mask, Vector};
 #[cfg(target_arch = "x86_64")]
-use crate::lanes::avx512::F64x16;
-use crate::lanes::{Lanes, Mask, Vector};
-use crate::process::{CoupledProcess, OrnsteinUhlenbeck, Process, ProcessError, presimulate};
+use crate::lanes::{avx2, avx512};
+use crate::process::{
+    CoupledProcess, LaneProcess, OrnsteinUhlenbeck, Process, ProcessError, presimulate,
+};
 use crate::reduced::ReducedModel;
 use crate::resources::{self, MemoryError};
 use crate::rng::{LaneNoise, NoiseStream};
@@ -183,6 +185,19 @@ pub struct MonteCarlo {
     pub deterministic_severity_pct: f64,
     /// States outside the model's validity that the case reaches.
     pub warnings: Vec<ModelWarning>,
+    /// The vector instructions of the default scheme: the widest the CPU has unless
+    /// [`Self::set_instruction_set`] chose another (the numbers are the same).
+    instruction_set: InstructionSet,
+}
+
+/// An instruction set this CPU cannot run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("this CPU cannot run the {} instruction set (available: {available})", .requested.name())]
+pub struct UnavailableInstructionSet {
+    /// The set asked for.
+    pub requested: InstructionSet,
+    /// The widest set the CPU has.
+    pub available: &'static str,
 }
 
 impl MonteCarlo {
@@ -246,7 +261,29 @@ impl MonteCarlo {
             deterministic_bit_speed,
             deterministic_severity_pct,
             warnings: built.warnings.clone(),
+            instruction_set: InstructionSet::detect(),
         })
+    }
+
+    /// The vector instructions the default scheme runs on.
+    pub fn instruction_set(&self) -> InstructionSet {
+        self.instruction_set
+    }
+
+    /// Runs the default scheme on `set` (for benchmarks and comparisons; the numbers are the same
+    /// on every set), if the CPU has it.
+    pub fn set_instruction_set(
+        &mut self,
+        set: InstructionSet,
+    ) -> Result<(), UnavailableInstructionSet> {
+        if !set.is_available() {
+            return Err(UnavailableInstructionSet {
+                requested: set,
+                available: InstructionSet::detect().name(),
+            });
+        }
+        self.instruction_set = set;
+        Ok(())
     }
 
     /// The SDE of this study.
@@ -346,8 +383,8 @@ impl MonteCarlo {
         }
     }
 
-    /// Runs the lock-step kernel with the widest vector instructions the CPU has. The numbers
-    /// are the same on every path (lane-wise IEEE arithmetic, see [`crate::lanes`]).
+    /// Runs the lock-step kernel on the study's instruction set. The numbers are the same on
+    /// every set (lane-wise IEEE arithmetic, see [`crate::lanes`]).
     fn run_exponential_on<Law, P>(
         &self,
         law: &Law,
@@ -357,9 +394,9 @@ impl MonteCarlo {
     ) -> [SampleResult; BATCH_LANES]
     where
         Law: BitRockLaw + LaneLaw + ?Sized,
-        P: Process,
+        P: Process + LaneProcess,
     {
-        self.run_exponential_with(InstructionSet::detect(), law, process, indices, run)
+        self.run_exponential_with(self.instruction_set, law, process, indices, run)
     }
 
     fn run_exponential_with<Law, P>(
@@ -372,24 +409,29 @@ impl MonteCarlo {
     ) -> [SampleResult; BATCH_LANES]
     where
         Law: BitRockLaw + LaneLaw + ?Sized,
-        P: Process,
+        P: Process + LaneProcess,
     {
+        // Checked where the set is chosen (`new`, `set_instruction_set`); an unavailable set
+        // falls back to the portable lanes rather than executing instructions the CPU lacks.
+        let isa = if isa.is_available() {
+            isa
+        } else {
+            InstructionSet::Portable
+        };
         match isa {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: `InstructionSet::Avx512` is only produced by `detect`, after checking that
-            // the CPU has these AVX-512 subsets.
+            // SAFETY: the CPU has these AVX-512 subsets (checked above).
             InstructionSet::Avx512 => unsafe {
                 self.run_exponential_avx512(law, process, indices, run)
             },
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above, for AVX2.
+            // SAFETY: the CPU has AVX2 and FMA (checked above).
             InstructionSet::Avx2 => unsafe {
                 self.run_exponential_avx2(law, process, indices, run)
             },
-            InstructionSet::Portable => self
-                .run_exponential_lanes::<_, _, BATCH_LANES, Lanes<BATCH_LANES>>(
-                    law, process, indices, run,
-                ),
+            _ => self.run_exponential_lanes::<_, _, BATCH_LANES, Lanes<BATCH_LANES>>(
+                law, process, indices, run,
+            ),
         }
     }
 
@@ -404,13 +446,13 @@ impl MonteCarlo {
     ) -> [SampleResult; BATCH_LANES]
     where
         Law: BitRockLaw + LaneLaw + ?Sized,
-        P: Process,
+        P: Process + LaneProcess,
     {
-        self.run_exponential_lanes::<_, _, BATCH_LANES, F64x16>(law, process, indices, run)
+        self.run_exponential_lanes::<_, _, BATCH_LANES, avx512::F64x16>(law, process, indices, run)
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     fn run_exponential_avx2<Law, P>(
         &self,
         law: &Law,
@@ -420,11 +462,9 @@ impl MonteCarlo {
     ) -> [SampleResult; BATCH_LANES]
     where
         Law: BitRockLaw + LaneLaw + ?Sized,
-        P: Process,
+        P: Process + LaneProcess,
     {
-        self.run_exponential_lanes::<_, _, BATCH_LANES, Lanes<BATCH_LANES>>(
-            law, process, indices, run,
-        )
+        self.run_exponential_lanes::<_, _, BATCH_LANES, avx2::F64x16>(law, process, indices, run)
     }
 
     #[inline(always)]
@@ -437,7 +477,7 @@ impl MonteCarlo {
     ) -> [SampleResult; W]
     where
         Law: BitRockLaw + LaneLaw + ?Sized,
-        P: Process,
+        P: Process + LaneProcess,
     {
         let sys = self.system_with(law, process);
         let h0 = indices.map(|i| self.initial_process_value(process, i));
@@ -627,52 +667,6 @@ impl MonteCarlo {
 /// fastest measured (8 lanes: 2.5·10⁷, 16 lanes: 3.1·10⁷ sample-steps/s on one core).
 pub const BATCH_LANES: usize = 16;
 
-/// The instruction sets the lock-step kernel is compiled for (chosen at run time).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum InstructionSet {
-    /// AVX-512 F, DQ, VL and BW.
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
-    /// AVX2.
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-    /// Whatever the build targets (SSE2 on x86-64).
-    Portable,
-}
-
-impl InstructionSet {
-    /// The widest set this CPU supports.
-    fn detect() -> InstructionSet {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::is_x86_feature_detected as has;
-            if has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("avx512bw") {
-                return InstructionSet::Avx512;
-            }
-            if has!("avx2") {
-                return InstructionSet::Avx2;
-            }
-        }
-        InstructionSet::Portable
-    }
-
-    /// This set and every narrower one the CPU can run, for tests that compare them.
-    #[cfg(test)]
-    fn available() -> Vec<InstructionSet> {
-        let mut sets = vec![InstructionSet::Portable];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                sets.push(InstructionSet::Avx2);
-            }
-            if InstructionSet::detect() == InstructionSet::Avx512 {
-                sets.push(InstructionSet::Avx512);
-            }
-        }
-        sets
-    }
-}
-
 /// One run of samples: scheme, step, duration and noise refinement.
 #[derive(Debug, Clone, Copy)]
 struct RunSpec {
@@ -756,6 +750,25 @@ pub fn run_samples(
         dt: st.dt,
         duration: st.duration,
         refinement: 1,
+    };
+    in_batches(mc, range, &spec, done)
+}
+
+/// Runs samples `range` like [`run_samples`] with steps of `coarsening` × the case's Δ, each
+/// step's Wiener increment the sum of the `coarsening` increments of the case's Δ it spans:
+/// sample i follows the same Brownian path at any coarsening (see [`crate::step_size`]).
+pub fn run_samples_coarsened(
+    mc: &MonteCarlo,
+    range: std::ops::Range<u64>,
+    coarsening: u32,
+    done: &(dyn Fn() + Sync),
+) -> Vec<SampleResult> {
+    let st = &mc.case.stochastic;
+    let spec = RunSpec {
+        scheme: mc.scheme,
+        dt: st.dt * f64::from(coarsening),
+        duration: st.duration,
+        refinement: coarsening,
     };
     in_batches(mc, range, &spec, done)
 }

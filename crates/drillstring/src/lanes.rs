@@ -76,6 +76,8 @@ pub trait LaneMask: Copy + std::fmt::Debug {
     fn and_not(self, other: Self) -> Self;
     /// Whether any lane is set.
     fn any(self) -> bool;
+    /// Whether every lane is set.
+    fn all(self) -> bool;
     /// Whether lane `lane` is set.
     fn test(self, lane: usize) -> bool;
     /// Unsets lane `lane`.
@@ -98,6 +100,10 @@ impl<const L: usize> LaneMask for Mask<L> {
     #[inline(always)]
     fn any(self) -> bool {
         Mask::any(self)
+    }
+    #[inline(always)]
+    fn all(self) -> bool {
+        Mask::all(self)
     }
     #[inline(always)]
     fn test(self, lane: usize) -> bool {
@@ -150,6 +156,59 @@ pub trait Vector<const W: usize>:
     fn is_finite(self) -> Self::Mask;
     /// Lane-wise `if mask { yes } else { no }`.
     fn select(mask: Self::Mask, yes: Self, no: Self) -> Self;
+    /// 2ᵏ for lanes holding an integer k ∈ [−1022, 1023], built from its exponent bits.
+    fn power_of_two(k: Self) -> Self;
+
+    /// Lane-wise eˣ, as [`Lanes::exp`].
+    #[inline(always)]
+    fn exp(self) -> Self {
+        exp(self)
+    }
+
+    /// Lane-wise (1 − e⁻ˣ)/x, as [`Lanes::one_minus_exp_neg_over`].
+    #[inline(always)]
+    fn one_minus_exp_neg_over(self) -> Self {
+        one_minus_exp_neg_over(self)
+    }
+}
+
+/// eˣ for −708 ≤ x ≤ 709 (0 below −708, +∞ above 709, NaN for NaN).
+///
+/// x = k ln 2 + r with k = round(x / ln 2) and |r| ≤ ½ ln 2 (Cody–Waite), eʳ by its Taylor
+/// series to r¹³ (truncation < 10⁻¹⁷), then scaled by 2ᵏ exactly. Written with whole-vector
+/// operations only, so every instruction set keeps it in its vector registers.
+#[inline(always)]
+fn exp<const W: usize, V: Vector<W>>(x: V) -> V {
+    let (lowest, highest) = (V::splat(-708.0), V::splat(709.0));
+    // f64::clamp's order: NaN stays NaN.
+    let below = x.lt(lowest);
+    let above = highest.lt(x);
+    let clamped = V::select(below, lowest, V::select(above, highest, x));
+    let k = (clamped * std::f64::consts::LOG2_E + ROUNDING_SHIFT) - ROUNDING_SHIFT;
+    let r = (clamped - k * LN2_HI) - k * LN2_LO;
+    // k ∈ [−1021, 1023]: 2ᵏ is a normal number; for k = 1023 the product may overflow to +∞,
+    // as eˣ does.
+    let value = horner(r, &EXP_SERIES) * V::power_of_two(k);
+    V::select(
+        below,
+        V::splat(0.0),
+        V::select(above, V::splat(f64::INFINITY), value),
+    )
+}
+
+/// (1 − e⁻ˣ)/x, continuous at x = 0 where it is 1: the variance factor of an exact
+/// Ornstein–Uhlenbeck transition. Taylor series to x¹⁶ for |x| < ½ (where the direct form
+/// cancels), the direct form through [`exp`] elsewhere.
+#[inline(always)]
+fn one_minus_exp_neg_over<const W: usize, V: Vector<W>>(x: V) -> V {
+    let series = horner(-x, &ONE_MINUS_EXP_SERIES);
+    let small = x.abs().lt(V::splat(0.5));
+    if small.all() {
+        // The common case of short steps, and the same per-lane result as the select below.
+        return series;
+    }
+    let direct = (V::splat(1.0) - exp(-x)) / x;
+    V::select(small, series, direct)
 }
 
 impl<const L: usize> Vector<L> for Lanes<L> {
@@ -194,7 +253,16 @@ impl<const L: usize> Vector<L> for Lanes<L> {
     fn select(mask: Mask<L>, yes: Self, no: Self) -> Self {
         Lanes::select(mask, yes, no)
     }
+    #[inline(always)]
+    fn power_of_two(k: Self) -> Self {
+        // k + 2⁵² + 1023 holds k + 1023 in its low mantissa bits; shifted into the exponent
+        // field they make 2ᵏ (no float-to-integer conversion, which SSE2 lacks for vectors).
+        k.map(|k| f64::from_bits((k + POWER_OF_TWO_SHIFT).to_bits() << 52))
+    }
 }
+
+/// 2⁵² + 1023: see [`Vector::power_of_two`].
+const POWER_OF_TWO_SHIFT: f64 = 4_503_599_627_371_519.0;
 
 impl<const L: usize> Default for Lanes<L> {
     fn default() -> Lanes<L> {
@@ -295,19 +363,22 @@ impl<const L: usize> Lanes<L> {
     /// Natural logarithm of positive normal numbers (all uniforms of [`crate::rng`] are).
     ///
     /// x = 2ᵉ m with m ∈ [√½, √2), ln m = 2 artanh s with s = (m − 1)/(m + 1), |s| < 0.172,
-    /// summed to s²¹ (truncation < 10⁻¹⁷), and e ln 2 added in two parts (Cody–Waite).
+    /// summed to s²¹ (truncation < 10⁻¹⁷), and e ln 2 added in two parts (Cody–Waite). The
+    /// exponent becomes a double by the same bit trick as [`Vector::power_of_two`], so the loop
+    /// has no scalar conversion and stays vectorized.
     #[inline(always)]
     pub fn ln(self) -> Lanes<L> {
         self.map(|x| {
             let bits = x.to_bits();
-            let exponent = ((bits >> 52) & 0x7ff) as i64 - 1023;
+            let biased =
+                f64::from_bits(((bits >> 52) & 0x7ff) | EXPONENT_SHIFT.to_bits()) - EXPONENT_SHIFT;
             let mantissa = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
             let high = mantissa > std::f64::consts::SQRT_2;
             let m = if high { mantissa * 0.5 } else { mantissa };
-            let e = (exponent + i64::from(high)) as f64;
+            let e = (biased - 1023.0) + if high { 1.0 } else { 0.0 };
             let s = (m - 1.0) / (m + 1.0);
             let s2 = s * s;
-            let series = horner(s2, &ATANH_SERIES);
+            let series = horner_scalar(s2, &ATANH_SERIES);
             let ln_m = 2.0 * s + 2.0 * s * s2 * series;
             e * LN2_HI + (ln_m + e * LN2_LO)
         })
@@ -319,23 +390,7 @@ impl<const L: usize> Lanes<L> {
     /// series to r¹³ (truncation < 10⁻¹⁷), then scaled by 2ᵏ exactly.
     #[inline(always)]
     pub fn exp(self) -> Lanes<L> {
-        self.map(|x| {
-            let clamped = x.clamp(-708.0, 709.0);
-            let k = round_half_even(clamped * std::f64::consts::LOG2_E);
-            let r = (clamped - k * LN2_HI) - k * LN2_LO;
-            let poly = horner(r, &EXP_SERIES);
-            // k ∈ [−1022, 1023]: 2ᵏ is a normal number built from its exponent bits; for
-            // k = 1023 the product may overflow to +∞, as eˣ does.
-            let scale = f64::from_bits(((k as i64 + 1023) as u64) << 52);
-            let value = poly * scale;
-            if x < -708.0 {
-                0.0
-            } else if x > 709.0 {
-                f64::INFINITY
-            } else {
-                value
-            }
-        })
+        exp(self)
     }
 
     /// (1 − e⁻ˣ)/x, continuous at x = 0 where it is 1: the variance factor of an exact
@@ -343,14 +398,7 @@ impl<const L: usize> Lanes<L> {
     /// cancels), the direct form through [`Self::exp`] elsewhere.
     #[inline(always)]
     pub fn one_minus_exp_neg_over(self) -> Lanes<L> {
-        let series = (-self).map(|y| horner(y, &ONE_MINUS_EXP_SERIES));
-        let small = self.abs().lt(Lanes::splat(0.5));
-        if small.all() {
-            // The common case of short steps, and the same per-lane result as the select below.
-            return series;
-        }
-        let direct = (Lanes::splat(1.0) - (-self).exp()) / self;
-        Lanes::select(small, series, direct)
+        one_minus_exp_neg_over(self)
     }
 
     /// (sin 2πu, cos 2πu) for u ∈ [0, 1], u a multiple of 2⁻⁵⁵ (the uniforms of
@@ -358,7 +406,8 @@ impl<const L: usize> Lanes<L> {
     ///
     /// The reduction is exact: k = round(4u) and r = u − k/4 ∈ [−⅛, ⅛] need no rounding for such
     /// u, then x = 2πr ∈ [−π/4, π/4] gets sin and cos by their Taylor series (to x¹⁷ and x¹⁶,
-    /// truncation < 10⁻¹⁶), rotated by the quadrant k.
+    /// truncation < 10⁻¹⁶), rotated by the quadrant k. The quadrant is chosen by comparing k
+    /// with 1, 2 and 3 (not by converting it to an integer), so the loop stays vectorized.
     #[inline(always)]
     pub fn sin_cos_turns(self) -> (Lanes<L>, Lanes<L>) {
         let mut sin = [0.0; L];
@@ -368,21 +417,20 @@ impl<const L: usize> Lanes<L> {
             let k = round_half_even(4.0 * u);
             let x = std::f64::consts::TAU * (u - 0.25 * k);
             let x2 = x * x;
-            let s = x + x * x2 * horner(x2, &SIN_SERIES);
-            let c = 1.0 + x2 * horner(x2, &COS_SERIES);
+            let s = x + x * x2 * horner_scalar(x2, &SIN_SERIES);
+            let c = 1.0 + x2 * horner_scalar(x2, &COS_SERIES);
             // Quadrants 0..3 give (s, c), (c, −s), (−s, −c), (−c, s); k = 4 is quadrant 0.
-            let quadrant = (k as i64) & 3;
-            let (a, b) = if quadrant & 1 == 1 { (c, s) } else { (s, c) };
-            sin[l] = if quadrant & 2 == 2 { -a } else { a };
-            cos[l] = if quadrant == 1 || quadrant == 2 {
-                -b
-            } else {
-                b
-            };
+            let (q1, q2, q3) = (k == 1.0, k == 2.0, k == 3.0);
+            let (a, b) = if q1 || q3 { (c, s) } else { (s, c) };
+            sin[l] = if q2 || q3 { -a } else { a };
+            cos[l] = if q1 || q2 { -b } else { b };
         }
         (Lanes(sin), Lanes(cos))
     }
 }
+
+/// 2⁵²: a double in [2⁵², 2⁵³) holds an integer below 2⁵² in its mantissa bits.
+const EXPONENT_SHIFT: f64 = 4_503_599_627_370_496.0;
 
 /// ln 2 split for Cody–Waite reduction (fdlibm's constants): `LN2_HI` has 32 significant bits,
 /// so k·`LN2_HI` is exact for |k| < 2²⁰, and `LN2_HI + LN2_LO` is ln 2 to 2⁻⁸⁵.
@@ -400,8 +448,22 @@ fn round_half_even(x: f64) -> f64 {
 
 /// Σ cₖ xᵏ by Horner's rule, c₀ first.
 #[inline(always)]
-fn horner<const N: usize>(x: f64, coefficients: &[f64; N]) -> f64 {
+fn horner_scalar<const N: usize>(x: f64, coefficients: &[f64; N]) -> f64 {
     coefficients.iter().rev().fold(0.0, |acc, &c| acc * x + c)
+}
+
+/// [`horner_scalar`] on every lane.
+#[inline(always)]
+fn horner<const W: usize, V: Vector<W>, const N: usize>(x: V, coefficients: &[f64; N]) -> V {
+    // An index loop, not an iterator fold: it must inline into the instruction-set kernels,
+    // whose size defeats the inliner's heuristics for anything not `inline(always)`.
+    let mut acc = V::splat(0.0);
+    let mut k = N;
+    while k > 0 {
+        k -= 1;
+        acc = acc * x + coefficients[k];
+    }
+    acc
 }
 
 /// artanh(s) = s + s³ Σₖ s²ᵏ/(2k + 3): the coefficients 1/(2k + 3), k = 0..9.
@@ -584,6 +646,10 @@ pub(crate) mod avx512 {
             self.0 != 0
         }
         #[inline(always)]
+        fn all(self) -> bool {
+            self.0 == u16::MAX
+        }
+        #[inline(always)]
         fn test(self, lane: usize) -> bool {
             self.0 & (1 << lane) != 0
         }
@@ -717,6 +783,343 @@ pub(crate) mod avx512 {
                     _mm512_mask_blend_pd((mask.0 >> 8) as u8, no.1, yes.1),
                 )
             }
+        }
+        #[inline(always)]
+        fn power_of_two(k: Self) -> Self {
+            // SAFETY: see the module documentation.
+            unsafe {
+                let shift = _mm512_set1_pd(super::POWER_OF_TWO_SHIFT);
+                let bits = |k: __m512d| {
+                    let biased = _mm512_castpd_si512(_mm512_add_pd(k, shift));
+                    _mm512_castsi512_pd(_mm512_slli_epi64::<52>(biased))
+                };
+                F64x16(bits(k.0), bits(k.1))
+            }
+        }
+    }
+}
+
+/// 16 lanes in four AVX2 registers, for the lock-step kernel on x86-64 CPUs with AVX2 but
+/// without AVX-512 (most desktops and laptops).
+///
+/// Every operation is the AVX instruction for the same IEEE-754 operation [`Lanes`] does per
+/// lane (no fused multiply–add: it would round once where [`Lanes`] rounds twice), so results
+/// are identical to the portable and AVX-512 paths.
+///
+/// Soundness: values of [`F64x16`] execute AVX and AVX2 instructions when created and used.
+/// The type is crate-private and only used by code the ensemble runs after checking at run time
+/// that the CPU has AVX2 ([`InstructionSet::Avx2`]); that check is what makes the `unsafe`
+/// intrinsic calls here sound.
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx2 {
+    use super::{LaneMask, Lanes, Vector};
+    use std::arch::x86_64::*;
+    use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
+
+    /// 16 `f64` lanes: lanes 4r … 4r + 3 in register r.
+    #[derive(Debug, Clone, Copy)]
+    pub(crate) struct F64x16([__m256d; 4]);
+
+    /// All bits of a lane set where the lane is true, as the comparisons leave them, so that a
+    /// selection is one blend.
+    #[derive(Debug, Clone, Copy)]
+    pub(crate) struct Mask16([__m256d; 4]);
+
+    /// `$f` applied to each of the four registers of its operands (written out, not a closure:
+    /// everything here must inline into the AVX2 kernel, see [`super::horner`]).
+    macro_rules! each {
+        ($f:ident($($a:ident),+)) => {
+            [
+                $f($($a[0]),+),
+                $f($($a[1]),+),
+                $f($($a[2]),+),
+                $f($($a[3]),+),
+            ]
+        };
+        ($f:ident::<$p:ident>($($a:ident),+)) => {
+            [
+                $f::<$p>($($a[0]),+),
+                $f::<$p>($($a[1]),+),
+                $f::<$p>($($a[2]),+),
+                $f::<$p>($($a[3]),+),
+            ]
+        };
+    }
+
+    impl Mask16 {
+        /// One bit per lane, lane 0 lowest.
+        #[inline(always)]
+        fn bits(self) -> u16 {
+            let m = self.0;
+            // SAFETY: see the module documentation.
+            let [a, b, c, d] = unsafe { each!(_mm256_movemask_pd(m)) };
+            (a | (b << 4) | (c << 8) | (d << 12)) as u16
+        }
+    }
+
+    impl LaneMask for Mask16 {
+        #[inline(always)]
+        fn splat(value: bool) -> Self {
+            let bits = if value { u64::MAX } else { 0 };
+            Mask16(F64x16::splat(f64::from_bits(bits)).0)
+        }
+        #[inline(always)]
+        fn and(self, other: Self) -> Self {
+            let (a, b) = (self.0, other.0);
+            // SAFETY: see the module documentation.
+            Mask16(unsafe { each!(_mm256_and_pd(a, b)) })
+        }
+        #[inline(always)]
+        fn and_not(self, other: Self) -> Self {
+            let (a, b) = (self.0, other.0);
+            // SAFETY: see the module documentation; andnot(b, a) = !b & a.
+            Mask16(unsafe { each!(_mm256_andnot_pd(b, a)) })
+        }
+        #[inline(always)]
+        fn any(self) -> bool {
+            self.bits() != 0
+        }
+        #[inline(always)]
+        fn all(self) -> bool {
+            self.bits() == u16::MAX
+        }
+        #[inline(always)]
+        fn test(self, lane: usize) -> bool {
+            self.bits() & (1 << lane) != 0
+        }
+        #[inline(always)]
+        fn clear(&mut self, lane: usize) {
+            let mut lanes = F64x16(self.0).to_lanes();
+            lanes.0[lane] = 0.0;
+            self.0 = F64x16::from_lanes(lanes).0;
+        }
+    }
+
+    impl F64x16 {
+        #[inline(always)]
+        fn compare<const PREDICATE: i32>(self, other: F64x16) -> Mask16 {
+            let (a, b) = (self.0, other.0);
+            // SAFETY: see the module documentation.
+            Mask16(unsafe { each!(_mm256_cmp_pd::<PREDICATE>(a, b)) })
+        }
+    }
+
+    macro_rules! binary {
+        ($trait:ident, $method:ident, $intrinsic:ident) => {
+            impl $trait for F64x16 {
+                type Output = F64x16;
+                #[inline(always)]
+                fn $method(self, rhs: F64x16) -> F64x16 {
+                    let (a, b) = (self.0, rhs.0);
+                    // SAFETY: see the module documentation.
+                    F64x16(unsafe { each!($intrinsic(a, b)) })
+                }
+            }
+            impl $trait<f64> for F64x16 {
+                type Output = F64x16;
+                #[inline(always)]
+                fn $method(self, rhs: f64) -> F64x16 {
+                    self.$method(F64x16::splat(rhs))
+                }
+            }
+        };
+    }
+
+    binary!(Add, add, _mm256_add_pd);
+    binary!(Sub, sub, _mm256_sub_pd);
+    binary!(Mul, mul, _mm256_mul_pd);
+    binary!(Div, div, _mm256_div_pd);
+
+    impl AddAssign for F64x16 {
+        #[inline(always)]
+        fn add_assign(&mut self, rhs: F64x16) {
+            *self = *self + rhs;
+        }
+    }
+
+    impl SubAssign for F64x16 {
+        #[inline(always)]
+        fn sub_assign(&mut self, rhs: F64x16) {
+            *self = *self - rhs;
+        }
+    }
+
+    impl Neg for F64x16 {
+        type Output = F64x16;
+        #[inline(always)]
+        fn neg(self) -> F64x16 {
+            let (a, sign) = (self.0, F64x16::splat(-0.0).0);
+            // SAFETY: see the module documentation.
+            F64x16(unsafe { each!(_mm256_xor_pd(a, sign)) })
+        }
+    }
+
+    /// 2ᵏ from k + 2⁵² + 1023, see [`Vector::power_of_two`].
+    #[inline(always)]
+    unsafe fn power_of_two(k: __m256d, shift: __m256d) -> __m256d {
+        // SAFETY: see the module documentation.
+        unsafe {
+            let biased = _mm256_castpd_si256(_mm256_add_pd(k, shift));
+            _mm256_castsi256_pd(_mm256_slli_epi64::<52>(biased))
+        }
+    }
+
+    impl Vector<16> for F64x16 {
+        type Mask = Mask16;
+        #[inline(always)]
+        fn splat(value: f64) -> Self {
+            // SAFETY: see the module documentation.
+            F64x16([unsafe { _mm256_set1_pd(value) }; 4])
+        }
+        #[inline(always)]
+        fn from_lanes(lanes: Lanes<16>) -> Self {
+            let p = lanes.0.as_ptr();
+            // SAFETY: see the module documentation; `p` points at 16 initialized f64 and the
+            // loads are unaligned loads of 4 each.
+            unsafe {
+                F64x16([
+                    _mm256_loadu_pd(p),
+                    _mm256_loadu_pd(p.add(4)),
+                    _mm256_loadu_pd(p.add(8)),
+                    _mm256_loadu_pd(p.add(12)),
+                ])
+            }
+        }
+        #[inline(always)]
+        fn to_lanes(self) -> Lanes<16> {
+            let mut out = [0.0; 16];
+            let p = out.as_mut_ptr();
+            // SAFETY: see the module documentation; `p` points at 16 writable f64.
+            unsafe {
+                _mm256_storeu_pd(p, self.0[0]);
+                _mm256_storeu_pd(p.add(4), self.0[1]);
+                _mm256_storeu_pd(p.add(8), self.0[2]);
+                _mm256_storeu_pd(p.add(12), self.0[3]);
+            }
+            Lanes(out)
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            let a = self.0;
+            // SAFETY: see the module documentation.
+            F64x16(unsafe { each!(_mm256_sqrt_pd(a)) })
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            let (a, magnitude) = (self.0, F64x16::splat(f64::from_bits(!(1u64 << 63))).0);
+            // SAFETY: see the module documentation.
+            F64x16(unsafe { each!(_mm256_and_pd(a, magnitude)) })
+        }
+        #[inline(always)]
+        fn lt(self, other: Self) -> Mask16 {
+            self.compare::<_CMP_LT_OQ>(other)
+        }
+        #[inline(always)]
+        fn le(self, other: Self) -> Mask16 {
+            self.compare::<_CMP_LE_OQ>(other)
+        }
+        #[inline(always)]
+        fn equals(self, other: Self) -> Mask16 {
+            self.compare::<_CMP_EQ_OQ>(other)
+        }
+        #[inline(always)]
+        fn is_finite(self) -> Mask16 {
+            // |x| < ∞ is false for ±∞ and (ordered comparison) for NaN: f64::is_finite.
+            self.abs().lt(F64x16::splat(f64::INFINITY))
+        }
+        #[inline(always)]
+        fn select(mask: Mask16, yes: Self, no: Self) -> Self {
+            let (m, y, n) = (mask.0, yes.0, no.0);
+            // SAFETY: see the module documentation.
+            F64x16(unsafe { each!(_mm256_blendv_pd(n, y, m)) })
+        }
+        #[inline(always)]
+        fn power_of_two(k: Self) -> Self {
+            let (k, shift) = (k.0, F64x16::splat(super::POWER_OF_TWO_SHIFT).0);
+            // SAFETY: see the module documentation.
+            F64x16(unsafe { each!(power_of_two(k, shift)) })
+        }
+    }
+}
+
+/// The instruction sets the lock-step kernel is compiled for, chosen at run time. Every set
+/// computes the same numbers (lane-wise IEEE-754 arithmetic, see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InstructionSet {
+    /// AVX-512 F, DQ, VL and BW: 16 lanes in two registers.
+    Avx512,
+    /// AVX2 (with FMA, which the kernel does not use for its numbers): 16 lanes in four
+    /// registers.
+    Avx2,
+    /// Whatever the build targets (SSE2 on x86-64, NEON on aarch64): [`Lanes`].
+    Portable,
+}
+
+impl InstructionSet {
+    /// Every set, widest first.
+    pub const ALL: [InstructionSet; 3] = [
+        InstructionSet::Avx512,
+        InstructionSet::Avx2,
+        InstructionSet::Portable,
+    ];
+
+    /// The widest set this CPU supports.
+    pub fn detect() -> InstructionSet {
+        InstructionSet::ALL
+            .into_iter()
+            .find(|set| set.is_available())
+            .unwrap_or(InstructionSet::Portable)
+    }
+
+    /// Whether this CPU can run the set.
+    pub fn is_available(self) -> bool {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            InstructionSet::Avx512 => {
+                use std::arch::is_x86_feature_detected as has;
+                has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("avx512bw")
+            }
+            #[cfg(target_arch = "x86_64")]
+            InstructionSet::Avx2 => {
+                use std::arch::is_x86_feature_detected as has;
+                has!("avx2") && has!("fma")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            InstructionSet::Avx512 | InstructionSet::Avx2 => false,
+            InstructionSet::Portable => true,
+        }
+    }
+
+    /// The sets this CPU can run, widest first.
+    pub fn available() -> Vec<InstructionSet> {
+        InstructionSet::ALL
+            .into_iter()
+            .filter(|set| set.is_available())
+            .collect()
+    }
+
+    /// "avx512", "avx2" or "portable".
+    pub fn name(self) -> &'static str {
+        match self {
+            InstructionSet::Avx512 => "avx512",
+            InstructionSet::Avx2 => "avx2",
+            InstructionSet::Portable => "portable",
+        }
+    }
+
+    /// The set called `name` (see [`Self::name`]).
+    pub fn from_name(name: &str) -> Option<InstructionSet> {
+        InstructionSet::ALL
+            .into_iter()
+            .find(|set| set.name() == name)
+    }
+
+    /// f64 lanes per vector register.
+    pub fn register_lanes(self) -> usize {
+        match self {
+            InstructionSet::Avx512 => 8,
+            InstructionSet::Avx2 => 4,
+            InstructionSet::Portable => 2,
         }
     }
 }

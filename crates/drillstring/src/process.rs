@@ -9,7 +9,7 @@
 //!
 //! Units: time in s, bit speed w in rad/s, H and h dimensionless, a₄ₘ in N rad.
 
-use crate::lanes::Lanes;
+use crate::lanes::{Lanes, Vector};
 use crate::rng::NoiseStream;
 
 /// Mean cutting coefficient a₄ₘ of the Tucker–Wang law used in §4.3 (N rad).
@@ -273,6 +273,28 @@ impl Process for CoupledProcess {
     }
 }
 
+/// A process whose coefficients are evaluated on W samples at once (the lock-step Monte Carlo
+/// kernel): lane l is [`Process::coefficients`] at lane l's bit speed, bit for bit.
+pub trait LaneProcess {
+    /// (κ(w), σ(w)) per lane.
+    fn coefficients_lanes<const W: usize, V: Vector<W>>(&self, bit_speed: V) -> (V, V);
+}
+
+impl LaneProcess for OrnsteinUhlenbeck {
+    #[inline(always)]
+    fn coefficients_lanes<const W: usize, V: Vector<W>>(&self, _bit_speed: V) -> (V, V) {
+        (V::splat(self.b1), V::splat(self.b2))
+    }
+}
+
+impl LaneProcess for CoupledProcess {
+    #[inline(always)]
+    fn coefficients_lanes<const W: usize, V: Vector<W>>(&self, bit_speed: V) -> (V, V) {
+        // ν₁ w w and ν₂ w in the scalar order: (w ν₁) w = (ν₁ w) w exactly.
+        (bit_speed * self.nu1 * bit_speed, bit_speed * self.nu2)
+    }
+}
+
 /// The cutting coefficient A₄ = a₄ₘ (h + H)² (Eqs 4.2, 4.12, 4.23), in the units of `a4m`
 /// (N rad). Non-negative by construction.
 pub fn cutting_coefficient(a4m: f64, h: f64, h_value: f64) -> f64 {
@@ -287,7 +309,7 @@ pub fn cutting_coefficient(a4m: f64, h: f64, h_value: f64) -> f64 {
 /// coupled process), and both factors use the machine-independent functions of
 /// [`crate::lanes`], so an ensemble's numbers do not depend on the platform's math library.
 #[inline(always)]
-pub fn transition_factors<const W: usize>(rate: Lanes<W>, dt: f64) -> (Lanes<W>, Lanes<W>) {
+pub fn transition_factors<const W: usize, V: Vector<W>>(rate: V, dt: f64) -> (V, V) {
     let y = rate * dt;
     let decay = (-y).exp();
     let spread = ((y * 2.0).one_minus_exp_neg_over() * dt).sqrt();

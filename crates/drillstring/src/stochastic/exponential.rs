@@ -19,7 +19,7 @@
 use super::{LaneObservation, Lockstep, MAX_BIT_SPEED, StepFailure, StochasticDrillString};
 use crate::bit_rock::{BitLoad, BitLoadJacobian, BitMotion, BitRockLaw, LaneLaw};
 use crate::lanes::{LaneMask, Lanes, Vector};
-use crate::process::{Process, transition_factors};
+use crate::process::{LaneProcess, Process, transition_factors};
 use crate::reduced::{Block, ReducedModel};
 use nalgebra::DMatrix;
 
@@ -161,7 +161,7 @@ pub struct ExponentialLanes<
     const W: usize,
     V: Vector<W>,
     L: BitRockLaw + LaneLaw + ?Sized,
-    P: Process + ?Sized,
+    P: Process + LaneProcess + ?Sized,
 > {
     sys: StochasticDrillString<'a, L, P>,
     coefficients: ExponentialCoefficients,
@@ -173,7 +173,7 @@ impl<'a, const W: usize, V, L, P> ExponentialLanes<'a, W, V, L, P>
 where
     V: Vector<W>,
     L: BitRockLaw + LaneLaw + ?Sized,
-    P: Process + ?Sized,
+    P: Process + LaneProcess + ?Sized,
 {
     /// Starts every lane at `time` from the model state `start` = ξ with its own H
     /// (`process_value`), for steps of `dt` seconds.
@@ -238,7 +238,7 @@ impl<const W: usize, V, L, P> Lockstep<W> for ExponentialLanes<'_, W, V, L, P>
 where
     V: Vector<W>,
     L: BitRockLaw + LaneLaw + ?Sized,
-    P: Process + ?Sized,
+    P: Process + LaneProcess + ?Sized,
 {
     fn time(&self) -> f64 {
         self.state.time
@@ -256,16 +256,9 @@ where
         state.h = match c.process_transition {
             Some((decay, scale)) => state.h * decay + xi * scale,
             None => {
-                let w0 = state.motion.angular_speed.to_lanes();
-                let mut rate = [0.0; W];
-                let mut intensity = [0.0; W];
-                for l in 0..W {
-                    let k = sys.process.coefficients(w0.0[l]);
-                    (rate[l], intensity[l]) = (k.rate, k.intensity);
-                }
-                let (decay, spread) = transition_factors(Lanes(rate), dt);
-                state.h * V::from_lanes(decay)
-                    + V::from_lanes(Lanes(intensity)) * V::from_lanes(spread) * xi
+                let (rate, intensity) = sys.process.coefficients_lanes(state.motion.angular_speed);
+                let (decay, spread) = transition_factors(rate, dt);
+                state.h * decay + intensity * spread * xi
             }
         };
         let cutting = cutting_factor(sys, state.h);
@@ -295,14 +288,11 @@ where
 
         // Solve s = free − G·F(s) for the end-of-step bit motion s = (u̇, w, θ), per lane.
         let g = &c.g;
-        let apply = |f: &BitLoad<V>| -> [V; 3] {
-            let row = |a: usize| f.axial_force * g[a][0] + f.torque * g[a][1];
-            [row(0), row(1), row(2)]
-        };
-        let start = apply(&state.load);
+        let start = apply(g, &state.load);
         let mut s = [free[0] - start[0], free[1] - start[1], free[2] - start[2]];
         let scale = [s[0].abs() + 1e-3, s[1].abs() + 1.0, s[2].abs() + 1.0];
         let mut failures: [Option<StepFailure>; W] = [None; W];
+        let mut any_failed = false;
         let mut load = state.load;
         let mut active = state.alive;
         for _ in 0..MAX_NEWTON_ITERATIONS {
@@ -312,27 +302,22 @@ where
                 angle: s[2],
             };
             let (l, j) = sys.law.load_and_jacobian_lanes(&motion, cutting);
-            let gf = apply(&l);
+            let gf = apply(g, &l);
             let r = [
                 s[0] - free[0] + gf[0],
                 s[1] - free[1] + gf[1],
                 s[2] - free[2] + gf[2],
             ];
             let df = jacobian_rows(&j);
-            // J = I + G ∂F/∂s.
-            let entry = |a: usize, b: usize| {
-                let identity = if a == b { 1.0 } else { 0.0 };
-                df[0][b] * g[a][0] + df[1][b] * g[a][1] + identity
-            };
-            let jac = [
-                [entry(0, 0), entry(0, 1), entry(0, 2)],
-                [entry(1, 0), entry(1, 1), entry(1, 2)],
-                [entry(2, 0), entry(2, 1), entry(2, 2)],
-            ];
+            let jac = newton_matrix(g, &df);
             let (delta, solvable) = solve3(&jac, &r);
-            for l in 0..W {
-                if active.test(l) && !solvable.test(l) {
-                    failures[l] = Some(StepFailure::NoConvergence);
+            let singular = active.and_not(solvable);
+            if singular.any() {
+                any_failed = true;
+                for (l, failure) in failures.iter_mut().enumerate() {
+                    if singular.test(l) {
+                        *failure = Some(StepFailure::NoConvergence);
+                    }
                 }
             }
             active = active.and(solvable);
@@ -344,20 +329,27 @@ where
             // step's linear relation s = free − G F exactly and differs from F(s) by O(|δ|²):
             // the law is evaluated once per step whenever the first correction is below
             // tolerance (see NEWTON_TOLERANCE).
-            let converged = (0..3).fold(active, |m, k| {
-                m.and(delta[k].abs().le(scale[k] * NEWTON_TOLERANCE))
-            });
-            let dot3 = |row: &[V; 3]| row[0] * delta[0] + row[1] * delta[1] + row[2] * delta[2];
-            load.axial_force = V::select(converged, l.axial_force - dot3(&df[0]), load.axial_force);
-            load.torque = V::select(converged, l.torque - dot3(&df[1]), load.torque);
+            let mut converged = active;
+            for k in 0..3 {
+                converged = converged.and(delta[k].abs().le(scale[k] * NEWTON_TOLERANCE));
+            }
+            load.axial_force = V::select(
+                converged,
+                l.axial_force - dot3(&df[0], &delta),
+                load.axial_force,
+            );
+            load.torque = V::select(converged, l.torque - dot3(&df[1], &delta), load.torque);
             active = active.and_not(converged);
             if !active.any() {
                 break;
             }
         }
-        for l in 0..W {
-            if active.test(l) {
-                failures[l] = Some(StepFailure::NoConvergence);
+        if active.any() {
+            any_failed = true;
+            for (l, failure) in failures.iter_mut().enumerate() {
+                if active.test(l) {
+                    *failure = Some(StepFailure::NoConvergence);
+                }
             }
         }
 
@@ -376,19 +368,23 @@ where
             .and(s[2].is_finite())
             .and(state.h.is_finite())
             .and(s[1].abs().le(V::splat(MAX_BIT_SPEED)));
-        for l in 0..W {
-            if state.alive.test(l) && failures[l].is_none() && !finite.test(l) {
-                failures[l] = Some(StepFailure::Diverged {
-                    bit_speed: s[1].to_lanes().0[l],
-                });
-            }
-            if failures[l].is_some() {
-                state.alive.clear(l);
+        // Lanes are checked one by one only in the rare step where one fails.
+        if state.alive.and_not(finite).any() || any_failed {
+            for l in 0..W {
+                if state.alive.test(l) && failures[l].is_none() && !finite.test(l) {
+                    failures[l] = Some(StepFailure::Diverged {
+                        bit_speed: s[1].to_lanes().0[l],
+                    });
+                }
+                if failures[l].is_some() {
+                    state.alive.clear(l);
+                }
             }
         }
         failures
     }
 
+    #[inline(always)]
     fn observe(&self) -> LaneObservation<W> {
         let state = &self.state;
         LaneObservation {
@@ -398,6 +394,38 @@ where
             process_value: state.h.to_lanes(),
         }
     }
+}
+
+/// G·F: the response of the end-of-step bit motion (u̇, w, θ) to the held load F = (f, t).
+///
+/// This and the helpers below are functions, not closures, because they must inline into each
+/// instruction set's kernel (see [`crate::lanes`]).
+#[inline(always)]
+fn apply<const W: usize, V: Vector<W>>(g: &[[f64; 2]; 3], f: &BitLoad<V>) -> [V; 3] {
+    let mut out = [V::splat(0.0); 3];
+    for (o, row) in out.iter_mut().zip(g) {
+        *o = f.axial_force * row[0] + f.torque * row[1];
+    }
+    out
+}
+
+/// The Newton matrix J = I + G ∂F/∂s.
+#[inline(always)]
+fn newton_matrix<const W: usize, V: Vector<W>>(g: &[[f64; 2]; 3], df: &[[V; 3]; 2]) -> [[V; 3]; 3] {
+    let mut jac = [[V::splat(0.0); 3]; 3];
+    for (a, row) in jac.iter_mut().enumerate() {
+        for (b, entry) in row.iter_mut().enumerate() {
+            let identity = if a == b { 1.0 } else { 0.0 };
+            *entry = df[0][b] * g[a][0] + df[1][b] * g[a][1] + identity;
+        }
+    }
+    jac
+}
+
+/// row · δ.
+#[inline(always)]
+fn dot3<const W: usize, V: Vector<W>>(row: &[V; 3], delta: &[V; 3]) -> V {
+    row[0] * delta[0] + row[1] * delta[1] + row[2] * delta[2]
 }
 
 /// ∂F/∂s as rows [[f_u, f_w, f_θ], [t_u, t_w, t_θ]].
