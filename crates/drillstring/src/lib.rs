@@ -28,6 +28,7 @@ pub mod rng;
 pub mod sde;
 pub mod simulate;
 pub mod stats;
+pub mod step_size;
 pub mod stochastic;
 pub mod study;
 pub mod system;

@@ -11,10 +11,11 @@ use clap::Args;
 use drillstring::config::{Case, ProcessSettings};
 use drillstring::ensemble::{
     EnsembleStatistics, Envelope, Failure, MonteCarlo, SampleResult, SampleStatus,
-    ScalarStatistics, run_samples,
+    ScalarStatistics, run_samples_coarsened,
 };
 use drillstring::sde::SchemeInfo;
 use drillstring::stats::{BinnedQuantiles, finite_mean, torque_speed_envelope};
+use drillstring::step_size::{DEFAULT_PILOT_SAMPLES, StepChoice, choose_step};
 use drillstring::stochastic::{SCHEME_NAMES, SchemeChoice};
 use drillstring::units::Dimension;
 use std::collections::BTreeMap;
@@ -49,6 +50,11 @@ pub struct McArgs {
     /// Length of the stochastic run (plain number: s).
     #[arg(long, value_name = "TIME")]
     pub duration: Option<String>,
+    /// Largest error of the mean S_ss allowed, percentage points: runs at the largest Δ = 2ᵏ·dt
+    /// whose step-halving estimate on a pilot of 32 samples is below it (same Brownian paths;
+    /// reported in summary.json). Without it, Δ = dt.
+    #[arg(long, value_name = "POINTS")]
+    pub tolerance: Option<f64>,
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -68,7 +74,8 @@ pub struct McArgs {
 pub const EXAMPLES: &str = "Examples:
   drillstring mc --samples 200 --out mc100
   drillstring mc --process cp --wob 68 --samples 1000 --seed 7
-  drillstring mc my_case.toml --scheme modified-heun --json";
+  drillstring mc my_case.toml --scheme modified-heun --json
+  drillstring mc --tolerance 0.2 --out mc-fast";
 
 /// Completed samples per process whose traces are drawn (and exported) one by one: Fig 4.8b
 /// shows five realizations of A4, Fig 4.13 three; the bit-speed figures show the first.
@@ -108,6 +115,9 @@ pub struct ProcessSummary {
     pub scheme: SchemeInfo,
     /// Time step Δ, s.
     pub dt_s: f64,
+    /// How Δ was chosen for `--tolerance` (absent without it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step_choice: Option<StepChoice>,
     /// Warm-up, pre-simulation and stochastic window, s.
     pub warmup_s: f64,
     /// Pre-simulation of H, s.
@@ -240,12 +250,24 @@ pub struct Ensemble {
     pub mean_cutting_coefficient: f64,
 }
 
-/// Runs one process's ensemble with a progress bar.
+/// Runs one process's ensemble with a progress bar, at the case's Δ.
 pub fn run_ensemble(
     case: &Case,
     key: &'static str,
     settings: &ProcessSettings,
     quiet: bool,
+) -> Result<Ensemble> {
+    run_ensemble_to(case, key, settings, quiet, None)
+}
+
+/// Runs one process's ensemble with a progress bar, at the case's Δ or, given a tolerance on the
+/// mean S_ss (percentage points), at the largest Δ that meets it ([`choose_step`]).
+pub fn run_ensemble_to(
+    case: &Case,
+    key: &'static str,
+    settings: &ProcessSettings,
+    quiet: bool,
+    tolerance: Option<f64>,
 ) -> Result<Ensemble> {
     let start = Instant::now();
     let mc = MonteCarlo::new(case, settings)?;
@@ -253,14 +275,30 @@ pub fn run_ensemble(
         eprintln!("warning: {w}");
     }
     let n = case.stochastic.samples as u64;
-    let bar = progress::bar(n, &format!("{key} ensemble"), "samples", quiet);
     let loop_start = Instant::now();
-    let samples = run_samples(&mc, 0..n, &|| bar.inc(1));
+    let step_choice = tolerance
+        .map(|t| choose_step(&mc, t, DEFAULT_PILOT_SAMPLES))
+        .transpose()
+        .map_err(|e| BadInput(format!("--tolerance: {e}")))?;
+    let coarsening = step_choice.as_ref().map_or(1, |c| c.coarsening);
+    // The pilot samples already ran at the chosen Δ: only the rest of the ensemble runs now.
+    let mut samples: Vec<SampleResult> = step_choice
+        .as_ref()
+        .map(|c| c.pilot.iter().take(n as usize).cloned().collect())
+        .unwrap_or_default();
+    let bar = progress::bar(n, &format!("{key} ensemble"), "samples", quiet);
+    bar.inc(samples.len() as u64);
+    samples.extend(run_samples_coarsened(
+        &mc,
+        samples.len() as u64..n,
+        coarsening,
+        &|| bar.inc(1),
+    ));
     let loop_time = loop_start.elapsed().as_secs_f64().max(1e-9);
     bar.finish_and_clear();
     let time = mc.output_times();
     let stats = EnsembleStatistics::new(&samples, &time);
-    let (steps, _) = mc.steps();
+    let steps = mc.steps().0 / u64::from(coarsening);
     let det = mc.deterministic_severity_pct;
     let conv = &stats.convergence;
     let mut marks: Vec<u64> = std::iter::successors(Some(10u64), |k| Some(k * 10))
@@ -297,7 +335,8 @@ pub fn run_ensemble(
         },
         seed: case.stochastic.seed,
         scheme: mc.scheme.info(),
-        dt_s: case.stochastic.dt,
+        dt_s: case.stochastic.dt * f64::from(coarsening),
+        step_choice,
         warmup_s: case.stochastic.warmup,
         presimulation_s: case.stochastic.presimulation,
         window_s: (mc.start_time, mc.start_time + case.stochastic.duration),
@@ -636,14 +675,23 @@ pub fn run(args: &McArgs) -> Result<()> {
         .as_deref()
         .map(|dir| OutputDir::prepare(dir, "mc", args.force))
         .transpose()?;
+    if let Some(t) = args.tolerance
+        && !(t.is_finite() && t > 0.0)
+    {
+        return Err(BadInput(format!(
+            "--tolerance {t}: must be a positive number of S_ss percentage points"
+        ))
+        .into());
+    }
     let case = case_with_flags(args.case.table()?, args)?;
     let mut ensembles = Vec::new();
     for (key, settings) in selected_processes(&case, &args.process)? {
-        ensembles.push(run_ensemble(
+        ensembles.push(run_ensemble_to(
             &case,
             key,
             &settings,
             args.quiet || args.json,
+            args.tolerance,
         )?);
     }
     if let Some(dir) = &out {
@@ -665,6 +713,20 @@ pub fn run(args: &McArgs) -> Result<()> {
             s.scheme.name,
             s.dt_s
         );
+        if let Some(c) = &s.step_choice {
+            println!(
+                "  Δ = {} s chosen for a tolerance of {} points on the mean S_ss: estimated error {:.3} points ({} pilot samples{})",
+                c.dt_s,
+                c.tolerance_pct,
+                c.error_estimate_pct,
+                c.pilot_samples,
+                if c.within_tolerance {
+                    ""
+                } else {
+                    "; no Δ meets the tolerance, the case's Δ is kept"
+                }
+            );
+        }
         println!(
             "  S_ss mean {:.2} %, std {:.2}, CoV {:.2} %, min {:.2}, 95 % [{:.2}, {:.2}]; deterministic {:.2} % ({} of {} samples above)",
             s.stick_slip_severity_pct.mean,
