@@ -30,6 +30,7 @@ pub mod sde;
 pub mod simulate;
 pub mod stability;
 pub mod stats;
+pub mod step_size;
 pub mod stochastic;
 pub mod study;
 pub mod system;
