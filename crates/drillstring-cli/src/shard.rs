@@ -10,6 +10,7 @@ use crate::input::BadInput;
 use anyhow::{Context, Result};
 use drillstring::ensemble::{EnsembleSketch, SampleResult, SampleStatus, Trace};
 use drillstring::exact::DecodeError;
+use drillstring::step_size::StepChoice;
 use std::io::{BufReader, BufWriter, Read, Write};
 use std::path::Path;
 
@@ -62,6 +63,10 @@ pub struct Manifest {
     pub processes: Vec<String>,
     /// Sketch capacity when envelope quantiles are sketched; null when traces are kept.
     pub envelope_sketch: Option<usize>,
+    /// `mc --tolerance` (percentage points of the mean S_ss), which sets every shard's Δ; null
+    /// without one.
+    #[serde(default)]
+    pub tolerance: Option<f64>,
     /// The command's arguments without `--shard`, `--out` and `--force` (map and sweep merge by
     /// running them again over the shards' finished points).
     pub args: Vec<String>,
@@ -247,8 +252,11 @@ pub struct Part {
     pub deterministic_severity_pct: f64,
     /// Stochastic window, s.
     pub window_s: (f64, f64),
-    /// Steps per sample.
+    /// Steps per sample at the case's Δ.
     pub steps: u64,
+    /// The Δ chosen for `mc --tolerance` (without its pilot samples, which are among
+    /// `samples` when in `range`); every shard of a run chooses the same.
+    pub step_choice: Option<StepChoice>,
     /// Wall time of the piece, s.
     pub wall_time_s: f64,
     /// Wall time of its sample loop, s.
@@ -256,7 +264,7 @@ pub struct Part {
 }
 
 /// Marks a part file (and its layout's version).
-const PART_MAGIC: &[u8; 8] = b"DSPART01";
+const PART_MAGIC: &[u8; 8] = b"DSPART02";
 const SAMPLE_RECORD: u8 = 1;
 const TRAILER_RECORD: u8 = 2;
 
@@ -323,6 +331,13 @@ impl PartWriter {
             }
             None => b.push(0),
         }
+        // The step choice as JSON (empty without one): only `merge` reads it, into summary.json.
+        let choice = match &part.step_choice {
+            Some(c) => serde_json::to_vec(c)?,
+            None => Vec::new(),
+        };
+        b.extend_from_slice(&(choice.len() as u64).to_le_bytes());
+        b.extend_from_slice(&choice);
         self.record(TRAILER_RECORD)?;
         self.file.flush()?;
         Ok(())
@@ -384,6 +399,16 @@ pub fn read_part(path: &Path, each: &mut dyn FnMut(&mut SampleResult) -> bool) -
                     0 => None,
                     _ => Some(EnsembleSketch::decode(b).map_err(corrupt)?),
                 };
+                let len = take_len(b, 1).map_err(corrupt)?;
+                let choice = take(b, len).map_err(corrupt)?;
+                let step_choice = if choice.is_empty() {
+                    None
+                } else {
+                    Some(
+                        serde_json::from_slice(choice)
+                            .map_err(|e| BadInput(format!("{shown}: corrupt step choice: {e}")))?,
+                    )
+                };
                 let [det, w0, w1, wall, loop_wall] = scalars;
                 return Ok(Part {
                     range: start..end,
@@ -394,6 +419,7 @@ pub fn read_part(path: &Path, each: &mut dyn FnMut(&mut SampleResult) -> bool) -
                     deterministic_severity_pct: det,
                     window_s: (w0, w1),
                     steps,
+                    step_choice,
                     wall_time_s: wall,
                     sample_loop_wall_time_s: loop_wall,
                 });

@@ -74,7 +74,12 @@ fn run_shards(root: &Path, shards: u64, extra: &[&str]) -> Vec<String> {
 #[test]
 fn merged_shards_write_the_files_of_the_unsharded_run_for_any_split() {
     let root = scratch("split");
-    for extra in [&[][..], &["--envelope-sketch"][..]] {
+    // With --tolerance every shard runs the same pilot and so the same Δ.
+    for extra in [
+        &[][..],
+        &["--envelope-sketch"][..],
+        &["--tolerance", "0.5"][..],
+    ] {
         let full = root.join("full");
         let mut args: Vec<&str> = RUN.to_vec();
         args.extend(extra);
@@ -99,9 +104,16 @@ fn merged_shards_write_the_files_of_the_unsharded_run_for_any_split() {
                 let b = std::fs::read(merged.join(file)).unwrap();
                 assert!(a == b, "{extra:?} N = {shards}: {file} differs");
             }
+            let summary = summary_without_timing(&merged);
             assert_eq!(
                 summary_without_timing(&full),
-                summary_without_timing(&merged),
+                summary,
+                "{extra:?} N = {shards}"
+            );
+            let tolerance = extra.contains(&"--tolerance");
+            assert_eq!(
+                summary["ou"]["step_choice"]["tolerance_pct"].as_f64(),
+                tolerance.then_some(0.5),
                 "{extra:?} N = {shards}"
             );
         }
@@ -121,10 +133,20 @@ fn merge_refuses_shards_that_do_not_belong_together() {
     args.push(other_seed.to_str().unwrap());
     ok(&args);
     let other_seed = other_seed.to_str().unwrap();
-    let cases: [(Vec<&str>, &str); 3] = [
+    let other_tolerance = root.join("tolerance");
+    let mut args: Vec<&str> = RUN.to_vec();
+    args.extend(["--tolerance", "0.5", "--shard", "1/3", "--out"]);
+    args.push(other_tolerance.to_str().unwrap());
+    ok(&args);
+    let other_tolerance = other_tolerance.to_str().unwrap();
+    let cases: [(Vec<&str>, &str); 4] = [
         (
             vec![&dirs[0], other_seed, &dirs[2]],
             "seed 2 differs from 1",
+        ),
+        (
+            vec![&dirs[0], other_tolerance, &dirs[2]],
+            "tolerance Some(0.5) differs from None",
         ),
         (vec![&dirs[0], &dirs[0], &dirs[1], &dirs[2]], "overlap"),
         (

@@ -11,13 +11,16 @@
 //! severity of each sample is taken.
 
 use crate::bit_rock::{BitRockLaw, LaneLaw, TuckerWang, law_from_settings};
+use crate::columns::{Column, Columns};
 use crate::config::{BitRockSettings, Case, ProcessSettings};
 use crate::exact::{DecodeError, ExactMoments, take_u64};
 use crate::integrate::{IntegrationError, StateSpan, solve};
+use crate::lanes::{InstructionSet, Lanes, Mask, Vector};
 #[cfg(target_arch = "x86_64")]
-use crate::lanes::avx512::F64x16;
-use crate::lanes::{Lanes, Mask, Vector};
-use crate::process::{CoupledProcess, OrnsteinUhlenbeck, Process, ProcessError, presimulate};
+use crate::lanes::{avx2, avx512};
+use crate::process::{
+    CoupledProcess, LaneProcess, OrnsteinUhlenbeck, Process, ProcessError, presimulate,
+};
 use crate::reduced::ReducedModel;
 use crate::resources::{self, MemoryError};
 use crate::rng::{LaneNoise, NoiseStream};
@@ -185,6 +188,19 @@ pub struct MonteCarlo {
     pub deterministic_severity_pct: f64,
     /// States outside the model's validity that the case reaches.
     pub warnings: Vec<ModelWarning>,
+    /// The vector instructions of the default scheme: the widest the CPU has unless
+    /// [`Self::set_instruction_set`] chose another (the numbers are the same).
+    instruction_set: InstructionSet,
+}
+
+/// An instruction set this CPU cannot run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("this CPU cannot run the {} instruction set (available: {available})", .requested.name())]
+pub struct UnavailableInstructionSet {
+    /// The set asked for.
+    pub requested: InstructionSet,
+    /// The widest set the CPU has.
+    pub available: &'static str,
 }
 
 impl MonteCarlo {
@@ -259,7 +275,29 @@ impl MonteCarlo {
             deterministic_bit_speed,
             deterministic_severity_pct,
             warnings: built.warnings.clone(),
+            instruction_set: InstructionSet::detect(),
         })
+    }
+
+    /// The vector instructions the default scheme runs on.
+    pub fn instruction_set(&self) -> InstructionSet {
+        self.instruction_set
+    }
+
+    /// Runs the default scheme on `set` (for benchmarks and comparisons; the numbers are the same
+    /// on every set), if the CPU has it.
+    pub fn set_instruction_set(
+        &mut self,
+        set: InstructionSet,
+    ) -> Result<(), UnavailableInstructionSet> {
+        if !set.is_available() {
+            return Err(UnavailableInstructionSet {
+                requested: set,
+                available: InstructionSet::detect().name(),
+            });
+        }
+        self.instruction_set = set;
+        Ok(())
     }
 
     /// The SDE of this study.
@@ -359,8 +397,8 @@ impl MonteCarlo {
         }
     }
 
-    /// Runs the lock-step kernel with the widest vector instructions the CPU has. The numbers
-    /// are the same on every path (lane-wise IEEE arithmetic, see [`crate::lanes`]).
+    /// Runs the lock-step kernel on the study's instruction set. The numbers are the same on
+    /// every set (lane-wise IEEE arithmetic, see [`crate::lanes`]).
     fn run_exponential_on<Law, P>(
         &self,
         law: &Law,
@@ -370,9 +408,9 @@ impl MonteCarlo {
     ) -> [SampleResult; BATCH_LANES]
     where
         Law: BitRockLaw + LaneLaw + ?Sized,
-        P: Process,
+        P: Process + LaneProcess,
     {
-        self.run_exponential_with(InstructionSet::detect(), law, process, indices, run)
+        self.run_exponential_with(self.instruction_set, law, process, indices, run)
     }
 
     fn run_exponential_with<Law, P>(
@@ -385,24 +423,29 @@ impl MonteCarlo {
     ) -> [SampleResult; BATCH_LANES]
     where
         Law: BitRockLaw + LaneLaw + ?Sized,
-        P: Process,
+        P: Process + LaneProcess,
     {
+        // Checked where the set is chosen (`new`, `set_instruction_set`); an unavailable set
+        // falls back to the portable lanes rather than executing instructions the CPU lacks.
+        let isa = if isa.is_available() {
+            isa
+        } else {
+            InstructionSet::Portable
+        };
         match isa {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: `InstructionSet::Avx512` is only produced by `detect`, after checking that
-            // the CPU has these AVX-512 subsets.
+            // SAFETY: the CPU has these AVX-512 subsets (checked above).
             InstructionSet::Avx512 => unsafe {
                 self.run_exponential_avx512(law, process, indices, run)
             },
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above, for AVX2.
+            // SAFETY: the CPU has AVX2 and FMA (checked above).
             InstructionSet::Avx2 => unsafe {
                 self.run_exponential_avx2(law, process, indices, run)
             },
-            InstructionSet::Portable => self
-                .run_exponential_lanes::<_, _, BATCH_LANES, Lanes<BATCH_LANES>>(
-                    law, process, indices, run,
-                ),
+            _ => self.run_exponential_lanes::<_, _, BATCH_LANES, Lanes<BATCH_LANES>>(
+                law, process, indices, run,
+            ),
         }
     }
 
@@ -417,13 +460,13 @@ impl MonteCarlo {
     ) -> [SampleResult; BATCH_LANES]
     where
         Law: BitRockLaw + LaneLaw + ?Sized,
-        P: Process,
+        P: Process + LaneProcess,
     {
-        self.run_exponential_lanes::<_, _, BATCH_LANES, F64x16>(law, process, indices, run)
+        self.run_exponential_lanes::<_, _, BATCH_LANES, avx512::F64x16>(law, process, indices, run)
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     fn run_exponential_avx2<Law, P>(
         &self,
         law: &Law,
@@ -433,11 +476,9 @@ impl MonteCarlo {
     ) -> [SampleResult; BATCH_LANES]
     where
         Law: BitRockLaw + LaneLaw + ?Sized,
-        P: Process,
+        P: Process + LaneProcess,
     {
-        self.run_exponential_lanes::<_, _, BATCH_LANES, Lanes<BATCH_LANES>>(
-            law, process, indices, run,
-        )
+        self.run_exponential_lanes::<_, _, BATCH_LANES, avx2::F64x16>(law, process, indices, run)
     }
 
     #[inline(always)]
@@ -450,7 +491,7 @@ impl MonteCarlo {
     ) -> [SampleResult; W]
     where
         Law: BitRockLaw + LaneLaw + ?Sized,
-        P: Process,
+        P: Process + LaneProcess,
     {
         let sys = self.system_with(law, process);
         let h0 = indices.map(|i| self.initial_process_value(process, i));
@@ -640,52 +681,6 @@ impl MonteCarlo {
 /// fastest measured (8 lanes: 2.5·10⁷, 16 lanes: 3.1·10⁷ sample-steps/s on one core).
 pub const BATCH_LANES: usize = 16;
 
-/// The instruction sets the lock-step kernel is compiled for (chosen at run time).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum InstructionSet {
-    /// AVX-512 F, DQ, VL and BW.
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
-    /// AVX2.
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-    /// Whatever the build targets (SSE2 on x86-64).
-    Portable,
-}
-
-impl InstructionSet {
-    /// The widest set this CPU supports.
-    fn detect() -> InstructionSet {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::is_x86_feature_detected as has;
-            if has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("avx512bw") {
-                return InstructionSet::Avx512;
-            }
-            if has!("avx2") {
-                return InstructionSet::Avx2;
-            }
-        }
-        InstructionSet::Portable
-    }
-
-    /// This set and every narrower one the CPU can run, for tests that compare them.
-    #[cfg(test)]
-    fn available() -> Vec<InstructionSet> {
-        let mut sets = vec![InstructionSet::Portable];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                sets.push(InstructionSet::Avx2);
-            }
-            if InstructionSet::detect() == InstructionSet::Avx512 {
-                sets.push(InstructionSet::Avx512);
-            }
-        }
-        sets
-    }
-}
-
 /// One run of samples: scheme, step, duration and noise refinement.
 #[derive(Debug, Clone, Copy)]
 struct RunSpec {
@@ -769,6 +764,25 @@ pub fn run_samples(
         dt: st.dt,
         duration: st.duration,
         refinement: 1,
+    };
+    in_batches(mc, range, &spec, done)
+}
+
+/// Runs samples `range` like [`run_samples`] with steps of `coarsening` × the case's Δ, each
+/// step's Wiener increment the sum of the `coarsening` increments of the case's Δ it spans:
+/// sample i follows the same Brownian path at any coarsening (see [`crate::step_size`]).
+pub fn run_samples_coarsened(
+    mc: &MonteCarlo,
+    range: std::ops::Range<u64>,
+    coarsening: u32,
+    done: &(dyn Fn() + Sync),
+) -> Vec<SampleResult> {
+    let st = &mc.case.stochastic;
+    let spec = RunSpec {
+        scheme: mc.scheme,
+        dt: st.dt * f64::from(coarsening),
+        duration: st.duration,
+        refinement: coarsening,
     };
     in_batches(mc, range, &spec, done)
 }
@@ -1303,6 +1317,345 @@ impl EnsembleStatistics {
     }
 }
 
+/// What an ensemble of one process reports: S_ss statistics, failures, convergence, the
+/// deterministic reference and the run's settings — one process's entry in `summary.json` of
+/// `drillstring mc` and the `summary` of the Python package's `monte_carlo`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct EnsembleSummary {
+    /// "complete" when the ensemble ran to the end.
+    pub status: &'static str,
+    /// Samples run.
+    pub samples: u64,
+    /// Samples that failed (listed in `failures`).
+    pub failed: u64,
+    /// Failed samples with index, time and reason.
+    pub failures: Vec<Failure>,
+    /// S_ss over the stochastic window of the completed samples, %.
+    pub stick_slip_severity_pct: ScalarStatistics,
+    /// Deterministic S_ss over the same window (A4 ≡ a4m), %.
+    pub deterministic_stick_slip_severity_pct: f64,
+    /// Completed samples whose S_ss exceeds the deterministic one.
+    pub samples_above_deterministic: u64,
+    /// conv(n_s) of Eq (4.32) at n_s = 10, 100, 1000… and at the last sample, rad²/s.
+    pub convergence: Vec<(u64, f64)>,
+    /// Whether any completed sample's bit moved upward (negative axial speed).
+    pub any_axial_reversal: bool,
+    /// Time average of the ensemble mean of the cutting coefficient A4 over the window, N rad;
+    /// a stationary H gives E[A4] = a4m (Eq 4.2).
+    pub mean_cutting_coefficient_n_rad: f64,
+    /// a4m, N rad.
+    pub a4m_n_rad: f64,
+    /// The process and its parameters.
+    pub process: ProcessParameters,
+    /// Seed.
+    pub seed: u64,
+    /// SDE scheme.
+    pub scheme: crate::sde::SchemeInfo,
+    /// Time step Δ, s.
+    pub dt_s: f64,
+    /// How Δ was chosen for a tolerance (absent when the case's Δ was used as given).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step_choice: Option<crate::step_size::StepChoice>,
+    /// Deterministic warm-up, s.
+    pub warmup_s: f64,
+    /// Pre-simulation of H, s.
+    pub presimulation_s: f64,
+    /// Stochastic window [start, end], s.
+    pub window_s: (f64, f64),
+    /// Top speed Ω, RPM.
+    pub top_speed_rpm: f64,
+    /// W̄ob, N.
+    pub weight_on_bit_n: f64,
+    /// Wall time (warm-up, samples, reduction), s.
+    pub wall_time_s: f64,
+    /// Wall time of the sample loop alone, s.
+    pub sample_loop_wall_time_s: f64,
+    /// Sample-steps per second of the sample loop.
+    pub sample_steps_per_s: f64,
+    /// How the envelopes' quantiles were formed.
+    pub envelope_quantiles: EnvelopeQuantiles,
+    /// Sample ranges [start, end) missing from a merge of some of a run's shards.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub missing_samples: Vec<(u64, u64)>,
+}
+
+/// Whether an ensemble's envelope quantiles are exact (from every trace) or sketched
+/// ([`EnsembleSketch`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct EnvelopeQuantiles {
+    /// "exact" or "sketch".
+    pub method: &'static str,
+    /// Values per level of the sketch.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sketch_capacity: Option<usize>,
+    /// Largest rank-error bound of any envelope quantile, as a fraction of the samples (0 =
+    /// exact).
+    pub rank_error_bound: f64,
+}
+
+/// What an ensemble's summary takes from its study besides the samples: the process, the
+/// scheme, the deterministic reference, the window and the steps per sample. Every shard of a
+/// run has the same one, so a merge summarizes without running the warm-up again.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EnsembleReference {
+    /// "ou" or "cp".
+    pub process: &'static str,
+    /// h of Eq (4.2).
+    pub h: f64,
+    /// SDE scheme.
+    pub scheme: crate::sde::SchemeInfo,
+    /// Deterministic S_ss over the window (A4 ≡ a4m), %.
+    pub deterministic_severity_pct: f64,
+    /// Stochastic window [start, end], s.
+    pub window_s: (f64, f64),
+    /// Steps per sample at the case's Δ.
+    pub steps: u64,
+}
+
+impl EnsembleReference {
+    /// The reference of an ensemble of `case` with the process `settings`, whose deterministic
+    /// continuation over `window_s` has S_ss `deterministic_severity_pct`.
+    pub fn new(
+        case: &Case,
+        settings: &ProcessSettings,
+        deterministic_severity_pct: f64,
+        window_s: (f64, f64),
+        steps: u64,
+    ) -> Result<EnsembleReference, EnsembleError> {
+        let process = AnyProcess::new(settings)?;
+        let scheme = SchemeChoice::from_name(&case.stochastic.scheme)
+            .ok_or_else(|| EnsembleError::Scheme(case.stochastic.scheme.clone()))?;
+        Ok(EnsembleReference {
+            process: process.key(),
+            h: process.as_process().h(),
+            scheme: scheme.info(),
+            deterministic_severity_pct,
+            window_s,
+            steps,
+        })
+    }
+}
+
+impl MonteCarlo {
+    /// What this study's summaries take from it.
+    pub fn reference(&self) -> EnsembleReference {
+        EnsembleReference {
+            process: self.process.key(),
+            h: self.process.as_process().h(),
+            scheme: self.scheme.info(),
+            deterministic_severity_pct: self.deterministic_severity_pct,
+            window_s: (
+                self.start_time,
+                self.start_time + self.case.stochastic.duration,
+            ),
+            steps: self.steps().0,
+        }
+    }
+}
+
+/// Process name and parameters for the summary.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ProcessParameters {
+    /// "ou" or "cp".
+    pub name: &'static str,
+    /// Parameter values by their case-file names.
+    pub parameters: std::collections::BTreeMap<&'static str, f64>,
+    /// h of Eq (4.2).
+    pub h: f64,
+}
+
+/// Wall times of an ensemble run, measured by the caller, s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EnsembleTiming {
+    /// Warm-up, samples and reduction.
+    pub wall_time_s: f64,
+    /// The sample loop alone.
+    pub sample_loop_wall_time_s: f64,
+}
+
+impl EnsembleSummary {
+    /// The summary of `samples` (index order) of `mc`, run with the process `settings`,
+    /// reduced into `stats`.
+    pub fn new(
+        mc: &MonteCarlo,
+        settings: &ProcessSettings,
+        samples: &[SampleResult],
+        stats: &EnsembleStatistics,
+        timing: EnsembleTiming,
+    ) -> EnsembleSummary {
+        EnsembleSummary::of(&mc.case, settings, &mc.reference(), samples, stats, timing)
+    }
+
+    /// The summary of `samples` (index order) of an ensemble of `case` with the process
+    /// `settings` and the study `reference`, reduced into `stats`: as [`EnsembleSummary::new`]
+    /// without the study itself (a merge of shards).
+    pub fn of(
+        case: &Case,
+        settings: &ProcessSettings,
+        reference: &EnsembleReference,
+        samples: &[SampleResult],
+        stats: &EnsembleStatistics,
+        timing: EnsembleTiming,
+    ) -> EnsembleSummary {
+        let det = reference.deterministic_severity_pct;
+        let conv = &stats.convergence;
+        let mut marks: Vec<u64> = std::iter::successors(Some(10u64), |k| Some(k * 10))
+            .take_while(|&k| k <= conv.len() as u64)
+            .collect();
+        if !conv.is_empty() {
+            marks.push(conv.len() as u64);
+        }
+        marks.dedup();
+        let parameters = match *settings {
+            ProcessSettings::OrnsteinUhlenbeck { b1, b2 } => [("b1", b1), ("b2", b2)].into(),
+            ProcessSettings::Coupled { nu1, nu2 } => [("nu1", nu1), ("nu2", nu2)].into(),
+        };
+        let loop_time = timing.sample_loop_wall_time_s.max(1e-9);
+        EnsembleSummary {
+            status: "complete",
+            samples: stats.samples,
+            failed: stats.failures.len() as u64,
+            failures: stats.failures.clone(),
+            stick_slip_severity_pct: stats.severity.clone(),
+            deterministic_stick_slip_severity_pct: det,
+            samples_above_deterministic: samples
+                .iter()
+                .filter(|s| s.completed() && s.stick_slip_severity_pct > det)
+                .count() as u64,
+            convergence: marks.iter().map(|&k| (k, conv[k as usize - 1])).collect(),
+            any_axial_reversal: stats.any_axial_reversal,
+            mean_cutting_coefficient_n_rad: stats::finite_mean(&stats.cutting_coefficient.mean),
+            a4m_n_rad: case.stochastic.a4m,
+            process: ProcessParameters {
+                name: reference.process,
+                parameters,
+                h: reference.h,
+            },
+            seed: case.stochastic.seed,
+            scheme: reference.scheme,
+            dt_s: case.stochastic.dt,
+            step_choice: None,
+            warmup_s: case.stochastic.warmup,
+            presimulation_s: case.stochastic.presimulation,
+            window_s: reference.window_s,
+            top_speed_rpm: case.operation.top_speed * 30.0 / std::f64::consts::PI,
+            weight_on_bit_n: case.operation.weight_on_bit,
+            wall_time_s: timing.wall_time_s,
+            sample_loop_wall_time_s: timing.sample_loop_wall_time_s,
+            sample_steps_per_s: (samples.len() as u64 * reference.steps) as f64 / loop_time,
+            envelope_quantiles: EnvelopeQuantiles {
+                method: "exact",
+                sketch_capacity: None,
+                rank_error_bound: 0.0,
+            },
+            missing_samples: Vec::new(),
+        }
+    }
+}
+
+impl EnsembleSummary {
+    /// The summary of an ensemble run at the step `choice` picked: its Δ, its steps per sample
+    /// (Δ₀/Δ as many as the case's) and the evidence.
+    pub fn with_step_choice(mut self, choice: crate::step_size::StepChoice) -> EnsembleSummary {
+        self.dt_s = choice.dt_s;
+        self.sample_steps_per_s /= f64::from(choice.coarsening);
+        self.step_choice = Some(choice);
+        self
+    }
+
+    /// The summary of an ensemble whose envelopes were streamed into `sketch`
+    /// ([`EnsembleStatistics::with_sketch`]): its quantiles' method and rank-error bound.
+    pub fn with_sketch(mut self, sketch: &EnsembleSketch) -> EnsembleSummary {
+        self.envelope_quantiles = EnvelopeQuantiles {
+            method: "sketch",
+            sketch_capacity: Some(sketch.capacity()),
+            rank_error_bound: sketch.rank_error_bound(),
+        };
+        self
+    }
+
+    /// The summary of a merge lacking the sample ranges `missing` ([start, end)).
+    pub fn with_missing_samples(mut self, missing: Vec<(u64, u64)>) -> EnsembleSummary {
+        self.missing_samples = missing;
+        self
+    }
+}
+
+/// The per-sample results as columns (`samples.parquet` without its `process` column), one row
+/// per sample in the order given: index, S_ss, status ("completed" or "failed: reason"),
+/// failure time (NaN when completed), extreme speeds, ∫θ̇² dt and the initial H.
+pub fn sample_columns(samples: &[SampleResult]) -> Columns {
+    let f64s = |f: fn(&SampleResult) -> f64| Column::F64(samples.iter().map(f).collect());
+    let status = samples
+        .iter()
+        .map(|s| match &s.status {
+            SampleStatus::Completed => "completed".to_string(),
+            SampleStatus::Failed { reason, .. } => format!("failed: {reason}"),
+        })
+        .collect();
+    [
+        (
+            "index",
+            Column::I64(samples.iter().map(|s| s.index as i64).collect()),
+        ),
+        (
+            "stick_slip_severity_pct",
+            f64s(|s| s.stick_slip_severity_pct),
+        ),
+        ("status", Column::Str(status)),
+        (
+            "failure_time_s",
+            f64s(|s| match s.status {
+                SampleStatus::Failed { time, .. } => time,
+                SampleStatus::Completed => f64::NAN,
+            }),
+        ),
+        ("min_bit_speed_rad_s", f64s(|s| s.min_bit_speed)),
+        ("max_bit_speed_rad_s", f64s(|s| s.max_bit_speed)),
+        ("min_bit_axial_speed_m_s", f64s(|s| s.min_bit_axial_speed)),
+        ("bit_speed_energy_rad2_s", f64s(|s| s.bit_speed_energy)),
+        ("initial_process_value", f64s(|s| s.initial_process_value)),
+    ]
+    .into_iter()
+    .map(|(name, column)| (name.to_string(), column))
+    .collect()
+}
+
+impl EnsembleStatistics {
+    /// The envelopes as columns (`envelopes.parquet` without its `process` column), one row per
+    /// output time: `t_s`, the deterministic bit speed (NaN past its end), then for bit speed,
+    /// bit axial speed, TOB and A4 their mean, std, q025 and q975.
+    pub fn envelope_columns(&self, deterministic_bit_speed: &[f64]) -> Columns {
+        let n = self.time.len();
+        let deterministic = (0..n)
+            .map(|k| deterministic_bit_speed.get(k).copied().unwrap_or(f64::NAN))
+            .collect();
+        let mut columns = vec![
+            ("t_s".to_string(), Column::F64(self.time.clone())),
+            (
+                "deterministic_bit_speed_rad_s".to_string(),
+                Column::F64(deterministic),
+            ),
+        ];
+        for (name, env) in [
+            ("bit_speed_rad_s", &self.bit_speed),
+            ("bit_axial_speed_m_s", &self.bit_axial_speed),
+            ("torque_on_bit_n_m", &self.torque_on_bit),
+            ("cutting_coefficient_n_rad", &self.cutting_coefficient),
+        ] {
+            for (stat, values) in [
+                ("mean", &env.mean),
+                ("std", &env.std),
+                ("q025", &env.q025),
+                ("q975", &env.q975),
+            ] {
+                columns.push((format!("{name}_{stat}"), Column::F64(values.clone())));
+            }
+        }
+        columns
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1360,6 +1713,53 @@ mod tests {
         }
         assert_eq!(shard_range(256, 1, 4), Some(64..128));
         assert_eq!(shard_range(10, 7, 7), None);
+    }
+
+    #[test]
+    fn a_summary_from_the_reference_alone_is_the_studys() {
+        for process in ["ou", "cp"] {
+            let mc = study("[stochastic]\nduration = 10\nwarmup = 50", process);
+            let settings = if process == "cp" {
+                mc.case.stochastic.cp
+            } else {
+                mc.case.stochastic.ou
+            };
+            let time = mc.output_times();
+            let samples = run_samples(&mc, 0..12, &|| {});
+            let stats = EnsembleStatistics::new(&samples, &time);
+            let timing = EnsembleTiming {
+                wall_time_s: 2.0,
+                sample_loop_wall_time_s: 1.0,
+            };
+            // What a merge rebuilds from a shard's part file, without the warm-up.
+            let reference = EnsembleReference::new(
+                &mc.case,
+                &settings,
+                mc.deterministic_severity_pct,
+                (mc.start_time, mc.start_time + mc.case.stochastic.duration),
+                mc.steps().0,
+            )
+            .unwrap();
+            assert_eq!(reference, mc.reference());
+            let summary = EnsembleSummary::new(&mc, &settings, &samples, &stats, timing);
+            assert_eq!(
+                EnsembleSummary::of(&mc.case, &settings, &reference, &samples, &stats, timing),
+                summary
+            );
+            assert_eq!(summary.process.name, process);
+            assert_eq!(summary.envelope_quantiles.method, "exact");
+            // Capacity 4 < 12 samples: the sketch compacts, so its bound is positive.
+            let mut sketch = EnsembleSketch::new(&time, 4);
+            samples.iter().for_each(|s| sketch.push(s));
+            let sketched = summary.with_sketch(&sketch);
+            assert_eq!(sketched.envelope_quantiles.method, "sketch");
+            assert_eq!(sketched.envelope_quantiles.sketch_capacity, Some(4));
+            assert!(sketched.envelope_quantiles.rank_error_bound > 0.0);
+            assert_eq!(
+                sketched.envelope_quantiles.rank_error_bound,
+                sketch.rank_error_bound()
+            );
+        }
     }
 
     #[test]

@@ -11,6 +11,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod bit_rock;
+pub mod columns;
 pub mod config;
 pub mod ensemble;
 pub mod exact;
@@ -31,6 +32,7 @@ pub mod simulate;
 pub mod sketch;
 pub mod stability;
 pub mod stats;
+pub mod step_size;
 pub mod stochastic;
 pub mod study;
 pub mod system;

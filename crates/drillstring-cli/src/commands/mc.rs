@@ -9,14 +9,15 @@ use crate::shard::{self, Manifest, Part, PartWriter, ShardSpec};
 use crate::table::Table;
 use anyhow::Result;
 use clap::Args;
+use drillstring::columns::{Column, Columns};
 use drillstring::config::{Case, ProcessSettings};
 use drillstring::ensemble::{
-    AnyProcess, EnsembleSketch, EnsembleStatistics, Envelope, Failure, MonteCarlo, SampleResult,
-    SampleStatus, ScalarStatistics, Trace, run_samples, shard_range,
+    EnsembleReference, EnsembleSketch, EnsembleStatistics, EnsembleSummary, EnsembleTiming,
+    Envelope, MonteCarlo, SampleResult, Trace, run_samples_coarsened, sample_columns, shard_range,
 };
-use drillstring::sde::SchemeInfo;
 use drillstring::sketch::DEFAULT_SKETCH_CAPACITY;
-use drillstring::stats::{BinnedQuantiles, finite_mean, torque_speed_envelope};
+use drillstring::stats::{BinnedQuantiles, torque_speed_envelope};
+use drillstring::step_size::{DEFAULT_PILOT_SAMPLES, StepChoice, choose_step};
 use drillstring::stochastic::{SCHEME_NAMES, SchemeChoice};
 use drillstring::units::Dimension;
 use std::collections::BTreeMap;
@@ -51,6 +52,11 @@ pub struct McArgs {
     /// Length of the stochastic run (plain number: s).
     #[arg(long, value_name = "TIME")]
     pub duration: Option<String>,
+    /// Largest error of the mean S_ss allowed, percentage points: runs at the largest Δ = 2ᵏ·dt
+    /// whose step-halving estimate on a pilot of 32 samples is below it (same Brownian paths;
+    /// reported in summary.json). Without it, Δ = dt.
+    #[arg(long, value_name = "POINTS")]
+    pub tolerance: Option<f64>,
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -79,6 +85,7 @@ pub const EXAMPLES: &str = "Examples:
   drillstring mc --samples 200 --out mc100
   drillstring mc --process cp --wob 68 --samples 1000 --seed 7
   drillstring mc my_case.toml --scheme modified-heun --json
+  drillstring mc --tolerance 0.2 --out mc-fast
   drillstring mc --samples 100000 --envelope-sketch --shard 3/8 --out shards/3";
 
 /// Completed samples per process whose traces a sketched run (`--envelope-sketch`) keeps: the
@@ -93,87 +100,6 @@ pub const CHUNK: u64 = 512;
 /// Completed samples per process whose traces are drawn (and exported) one by one: Fig 4.8b
 /// shows five realizations of A4, Fig 4.13 three; the bit-speed figures show the first.
 const DRAWN_SAMPLES: usize = 3;
-
-/// The summary of one process's ensemble.
-#[derive(Debug, serde::Serialize)]
-pub struct ProcessSummary {
-    /// "complete" when the ensemble ran to the end.
-    pub status: &'static str,
-    /// Samples run.
-    pub samples: u64,
-    /// Samples that failed (listed in `failures`).
-    pub failed: u64,
-    /// Failed samples with index, time and reason.
-    pub failures: Vec<Failure>,
-    /// S_ss over the stochastic window of the completed samples, %.
-    pub stick_slip_severity_pct: ScalarStatistics,
-    /// Deterministic S_ss over the same window (A4 ≡ a4m), %.
-    pub deterministic_stick_slip_severity_pct: f64,
-    /// Completed samples whose S_ss exceeds the deterministic one.
-    pub samples_above_deterministic: u64,
-    /// conv(n_s) of Eq (4.32) at n_s = 10, 100, 1000… and at the last sample, rad²/s.
-    pub convergence: Vec<(u64, f64)>,
-    /// Whether any completed sample's bit moved upward (negative axial speed).
-    pub any_axial_reversal: bool,
-    /// Time average of the ensemble mean of the cutting coefficient A4 over the window, N rad;
-    /// a stationary H gives E[A4] = a4m (Eq 4.2).
-    pub mean_cutting_coefficient_n_rad: f64,
-    /// a4m, N rad.
-    pub a4m_n_rad: f64,
-    /// The process and its parameters.
-    pub process: ProcessParameters,
-    /// Seed.
-    pub seed: u64,
-    /// SDE scheme.
-    pub scheme: SchemeInfo,
-    /// Time step Δ, s.
-    pub dt_s: f64,
-    /// Warm-up, pre-simulation and stochastic window, s.
-    pub warmup_s: f64,
-    /// Pre-simulation of H, s.
-    pub presimulation_s: f64,
-    /// Stochastic window [start, end], s.
-    pub window_s: (f64, f64),
-    /// Operating point.
-    pub top_speed_rpm: f64,
-    /// WOB, N.
-    pub weight_on_bit_n: f64,
-    /// Wall time (warm-up, samples, reduction), s.
-    pub wall_time_s: f64,
-    /// Wall time of the sample loop alone, s.
-    pub sample_loop_wall_time_s: f64,
-    /// Sample-steps per second of the sample loop.
-    pub sample_steps_per_s: f64,
-    /// How the envelopes' quantiles were formed.
-    pub envelope_quantiles: EnvelopeQuantiles,
-    /// Sample ranges [start, end) missing from a `merge --partial`.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub missing_samples: Vec<(u64, u64)>,
-}
-
-/// Whether the envelopes' quantiles are exact (from every trace) or sketched.
-#[derive(Debug, serde::Serialize)]
-pub struct EnvelopeQuantiles {
-    /// "exact" or "sketch".
-    pub method: &'static str,
-    /// Values per level of the sketch.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub sketch_capacity: Option<usize>,
-    /// Largest rank-error bound of any envelope quantile, as a fraction of the samples (0 =
-    /// exact).
-    pub rank_error_bound: f64,
-}
-
-/// Process name and parameters for the summary.
-#[derive(Debug, serde::Serialize)]
-pub struct ProcessParameters {
-    /// "ou" or "cp".
-    pub name: &'static str,
-    /// Parameter values by name.
-    pub parameters: BTreeMap<&'static str, f64>,
-    /// h of Eq (4.2).
-    pub h: f64,
-}
 
 /// Applies the flags to the case table and validates the case; a value the case rejects is
 /// reported under its flag.
@@ -269,7 +195,7 @@ pub struct Ensemble {
     /// The reduction.
     pub stats: EnsembleStatistics,
     /// The summary written to summary.json.
-    pub summary: ProcessSummary,
+    pub summary: EnsembleSummary,
     /// Output times of the traces, s (a failed sample's trace covers a prefix of them).
     pub time: Vec<f64>,
     /// Bit speed of the deterministic continuation (A4 ≡ a4m) at `time`, rad/s.
@@ -280,29 +206,35 @@ pub struct Ensemble {
     pub sketched: bool,
 }
 
-/// Runs one process's ensemble with a progress bar.
+/// Runs one process's ensemble with a progress bar, at the case's Δ.
 pub fn run_ensemble(
     case: &Case,
-    key: &'static str,
+    key: &str,
     settings: &ProcessSettings,
     quiet: bool,
 ) -> Result<Ensemble> {
     let n = case.stochastic.samples as u64;
-    let part = run_part(case, key, settings, 0..n, None, n, quiet, &mut |_| Ok(true))?;
+    let part = run_part(case, key, settings, 0..n, None, None, n, quiet, &mut |_| {
+        Ok(true)
+    })?;
     assemble(case, key, settings, vec![part], Vec::new())
 }
 
 /// Runs samples `range` of one process in chunks, streaming each into the sketch (if any) and
 /// into `sink`, which says whether to keep it in the returned part. A sketched run keeps the
-/// traces of its first [`TRACED_SAMPLES`] completed samples only. `held` is how many samples'
-/// traces are in memory at once (checked against `resources.memory_limit`).
+/// traces of its first [`TRACED_SAMPLES`] completed samples only. Given a `tolerance` on the
+/// mean S_ss (percentage points), the samples run at the largest Δ that meets it
+/// ([`choose_step`], from the run's first pilot samples, so every shard chooses the same Δ).
+/// `held` is how many samples' traces are in memory at once (checked against
+/// `resources.memory_limit`).
 #[allow(clippy::too_many_arguments)] // what to run, how to reduce it, where it goes
 pub fn run_part(
     case: &Case,
-    key: &'static str,
+    key: &str,
     settings: &ProcessSettings,
     range: std::ops::Range<u64>,
     sketch_capacity: Option<usize>,
+    tolerance: Option<f64>,
     held: u64,
     quiet: bool,
     sink: &mut dyn FnMut(&SampleResult) -> Result<bool>,
@@ -323,10 +255,29 @@ pub fn run_part(
     let mut samples = Vec::new();
     let mut traced = 0;
     let loop_start = Instant::now();
+    let step_choice = tolerance
+        .map(|t| choose_step(&mc, t, DEFAULT_PILOT_SAMPLES))
+        .transpose()
+        .map_err(|e| BadInput(format!("--tolerance: {e}")))?;
+    let coarsening = step_choice.as_ref().map_or(1, |c| c.coarsening);
+    // The pilot samples (0, 1, …) already ran at the chosen Δ: those in the range are reused.
+    let pilot = step_choice.as_ref().map_or(&[][..], |c| c.pilot.as_slice());
     let mut first = range.start;
     while first < range.end {
         let last = range.end.min(first.saturating_add(CHUNK));
-        for mut sample in run_samples(&mc, first..last, &|| bar.inc(1)) {
+        let reused = (pilot.len() as u64).clamp(first, last);
+        let mut chunk: Vec<SampleResult> = pilot
+            .get(first as usize..reused as usize)
+            .unwrap_or_default()
+            .to_vec();
+        bar.inc(reused - first);
+        chunk.extend(run_samples_coarsened(
+            &mc,
+            reused..last,
+            coarsening,
+            &|| bar.inc(1),
+        ));
+        for mut sample in chunk {
             if let Some(sketch) = &mut sketch {
                 sketch.push(&sample);
                 if sample.completed() && traced < TRACED_SAMPLES {
@@ -341,18 +292,22 @@ pub fn run_part(
         }
         first = last;
     }
-    let loop_time = loop_start.elapsed().as_secs_f64().max(1e-9);
+    let loop_time = loop_start.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    let (steps, _) = mc.steps();
+    let reference = mc.reference();
     Ok(Part {
         range,
         samples,
         sketch,
         time,
         deterministic_bit_speed: mc.deterministic_bit_speed,
-        deterministic_severity_pct: mc.deterministic_severity_pct,
-        window_s: (mc.start_time, mc.start_time + case.stochastic.duration),
-        steps,
+        deterministic_severity_pct: reference.deterministic_severity_pct,
+        window_s: reference.window_s,
+        steps: reference.steps,
+        step_choice: step_choice.map(|c| StepChoice {
+            pilot: Vec::new(),
+            ..c
+        }),
         wall_time_s: start.elapsed().as_secs_f64(),
         sample_loop_wall_time_s: loop_time,
     })
@@ -364,7 +319,7 @@ pub fn run_part(
 /// ranges a partial merge lacks.
 pub fn assemble(
     case: &Case,
-    key: &'static str,
+    key: &str,
     settings: &ProcessSettings,
     mut parts: Vec<Part>,
     missing: Vec<(u64, u64)>,
@@ -376,9 +331,14 @@ pub fn assemble(
         .ok_or_else(|| BadInput(format!("no samples of process {key} to reduce")))?;
     let time = first.time.clone();
     let deterministic_bit_speed = first.deterministic_bit_speed.clone();
-    let det = first.deterministic_severity_pct;
-    let window_s = first.window_s;
-    let steps = first.steps;
+    let reference = EnsembleReference::new(
+        case,
+        settings,
+        first.deterministic_severity_pct,
+        first.window_s,
+        first.steps,
+    )?;
+    let step_choice = first.step_choice.clone();
     let mut sketch: Option<EnsembleSketch> = None;
     let (mut wall, mut loop_time) = (0.0, 0.0);
     let mut pieces = Vec::with_capacity(parts.len());
@@ -398,63 +358,18 @@ pub fn assemble(
         Some(s) => EnsembleStatistics::with_sketch(&samples, &time, s),
         None => EnsembleStatistics::new(&samples, &time),
     };
-    let n = samples.len() as u64;
-    let conv = &stats.convergence;
-    let mut marks: Vec<u64> = std::iter::successors(Some(10u64), |k| Some(k * 10))
-        .take_while(|&k| k <= conv.len() as u64)
-        .collect();
-    if !conv.is_empty() {
-        marks.push(conv.len() as u64);
-    }
-    marks.dedup();
-    let process = AnyProcess::new(settings)?;
-    let scheme = SchemeChoice::from_name(&case.stochastic.scheme)
-        .ok_or_else(|| BadInput(format!("unknown scheme \"{}\"", case.stochastic.scheme)))?;
-    let parameters = match *settings {
-        ProcessSettings::OrnsteinUhlenbeck { b1, b2 } => BTreeMap::from([("b1", b1), ("b2", b2)]),
-        ProcessSettings::Coupled { nu1, nu2 } => BTreeMap::from([("nu1", nu1), ("nu2", nu2)]),
-    };
-    let loop_time = f64::max(loop_time, 1e-9);
-    let summary = ProcessSummary {
-        status: "complete",
-        samples: stats.samples,
-        failed: stats.failures.len() as u64,
-        failures: stats.failures.clone(),
-        stick_slip_severity_pct: stats.severity.clone(),
-        deterministic_stick_slip_severity_pct: det,
-        samples_above_deterministic: samples
-            .iter()
-            .filter(|s| s.completed() && s.stick_slip_severity_pct > det)
-            .count() as u64,
-        convergence: marks.iter().map(|&k| (k, conv[k as usize - 1])).collect(),
-        any_axial_reversal: stats.any_axial_reversal,
-        mean_cutting_coefficient_n_rad: finite_mean(&stats.cutting_coefficient.mean),
-        a4m_n_rad: case.stochastic.a4m,
-        process: ProcessParameters {
-            name: key,
-            parameters,
-            h: process.as_process().h(),
-        },
-        seed: case.stochastic.seed,
-        scheme: scheme.info(),
-        dt_s: case.stochastic.dt,
-        warmup_s: case.stochastic.warmup,
-        presimulation_s: case.stochastic.presimulation,
-        window_s,
-        top_speed_rpm: case.operation.top_speed * 30.0 / std::f64::consts::PI,
-        weight_on_bit_n: case.operation.weight_on_bit,
+    let timing = EnsembleTiming {
         wall_time_s: wall + start.elapsed().as_secs_f64(),
         sample_loop_wall_time_s: loop_time,
-        sample_steps_per_s: (n * steps) as f64 / loop_time,
-        envelope_quantiles: EnvelopeQuantiles {
-            method: if sketch.is_some() { "sketch" } else { "exact" },
-            sketch_capacity: sketch.as_ref().map(EnsembleSketch::capacity),
-            rank_error_bound: sketch
-                .as_ref()
-                .map_or(0.0, EnsembleSketch::rank_error_bound),
-        },
-        missing_samples: missing,
     };
+    let mut summary = EnsembleSummary::of(case, settings, &reference, &samples, &stats, timing)
+        .with_missing_samples(missing);
+    if let Some(choice) = step_choice {
+        summary = summary.with_step_choice(choice);
+    }
+    if let Some(s) = &sketch {
+        summary = summary.with_sketch(s);
+    }
     Ok(Ensemble {
         samples,
         stats,
@@ -522,122 +437,42 @@ impl Ensemble {
 
 /// Envelopes of every ensemble in one long table.
 fn envelopes_table(ensembles: &[Ensemble]) -> Result<Table> {
+    long_table(ensembles, |e| {
+        e.stats.envelope_columns(&e.deterministic_bit_speed)
+    })
+}
+
+/// The columns of every ensemble stacked, after a `process` column naming each row's ensemble.
+fn long_table(ensembles: &[Ensemble], columns: impl Fn(&Ensemble) -> Columns) -> Result<Table> {
     let mut process = Vec::new();
-    let mut t = Vec::new();
-    let mut cols: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    let mut stacked: Columns = Vec::new();
     for e in ensembles {
-        let s = &e.stats;
+        let part = columns(e);
+        let rows = part.first().map_or(0, |(_, c)| c.len());
         process.extend(std::iter::repeat_n(
             e.summary.process.name.to_string(),
-            s.time.len(),
+            rows,
         ));
-        t.extend_from_slice(&s.time);
-        for (name, env) in [
-            ("bit_speed_rad_s", &s.bit_speed),
-            ("bit_axial_speed_m_s", &s.bit_axial_speed),
-            ("torque_on_bit_n_m", &s.torque_on_bit),
-            ("cutting_coefficient_n_rad", &s.cutting_coefficient),
-        ] {
-            for (stat, values) in [
-                ("mean", &env.mean),
-                ("std", &env.std),
-                ("q025", &env.q025),
-                ("q975", &env.q975),
-            ] {
-                cols.entry(format!("{name}_{stat}"))
-                    .or_default()
-                    .extend_from_slice(values);
+        if stacked.is_empty() {
+            stacked = part;
+            continue;
+        }
+        for ((_, all), (_, more)) in stacked.iter_mut().zip(part) {
+            match (all, more) {
+                (Column::F64(a), Column::F64(b)) => a.extend(b),
+                (Column::I64(a), Column::I64(b)) => a.extend(b),
+                (Column::Str(a), Column::Str(b)) => a.extend(b),
+                (Column::Bool(a), Column::Bool(b)) => a.extend(b),
+                _ => unreachable!("every ensemble's columns have the same types"),
             }
         }
     }
-    let deterministic: Vec<f64> = ensembles
-        .iter()
-        .flat_map(|e| {
-            (0..e.stats.time.len()).map(|k| {
-                e.deterministic_bit_speed
-                    .get(k)
-                    .copied()
-                    .unwrap_or(f64::NAN)
-            })
-        })
-        .collect();
-    let mut table = Table::new()
-        .str("process", process)?
-        .f64("t_s", t)?
-        .f64("deterministic_bit_speed_rad_s", deterministic)?;
-    // Fixed column order: signal by signal, statistic by statistic.
-    for name in [
-        "bit_speed_rad_s",
-        "bit_axial_speed_m_s",
-        "torque_on_bit_n_m",
-        "cutting_coefficient_n_rad",
-    ] {
-        for stat in ["mean", "std", "q025", "q975"] {
-            let key = format!("{name}_{stat}");
-            table = table.f64(key.clone(), cols.remove(&key).unwrap_or_default())?;
-        }
-    }
-    Ok(table)
+    Table::new().str("process", process)?.with_columns(stacked)
 }
 
 /// Per-sample results of every ensemble.
 fn samples_table(ensembles: &[Ensemble]) -> Result<Table> {
-    let rows: Vec<(&str, &SampleResult)> = ensembles
-        .iter()
-        .flat_map(|e| e.samples.iter().map(move |s| (e.summary.process.name, s)))
-        .collect();
-    let status = |s: &SampleResult| match &s.status {
-        SampleStatus::Completed => "completed".to_string(),
-        SampleStatus::Failed { reason, .. } => format!("failed: {reason}"),
-    };
-    Table::new()
-        .str("process", rows.iter().map(|r| r.0.to_string()))?
-        .i64(
-            "index",
-            rows.iter().map(|r| r.1.index as i64).collect::<Vec<i64>>(),
-        )?
-        .f64(
-            "stick_slip_severity_pct",
-            rows.iter()
-                .map(|r| r.1.stick_slip_severity_pct)
-                .collect::<Vec<f64>>(),
-        )?
-        .str("status", rows.iter().map(|r| status(r.1)))?
-        .f64(
-            "failure_time_s",
-            rows.iter()
-                .map(|r| match r.1.status {
-                    SampleStatus::Failed { time, .. } => time,
-                    SampleStatus::Completed => f64::NAN,
-                })
-                .collect::<Vec<f64>>(),
-        )?
-        .f64(
-            "min_bit_speed_rad_s",
-            rows.iter().map(|r| r.1.min_bit_speed).collect::<Vec<f64>>(),
-        )?
-        .f64(
-            "max_bit_speed_rad_s",
-            rows.iter().map(|r| r.1.max_bit_speed).collect::<Vec<f64>>(),
-        )?
-        .f64(
-            "min_bit_axial_speed_m_s",
-            rows.iter()
-                .map(|r| r.1.min_bit_axial_speed)
-                .collect::<Vec<f64>>(),
-        )?
-        .f64(
-            "bit_speed_energy_rad2_s",
-            rows.iter()
-                .map(|r| r.1.bit_speed_energy)
-                .collect::<Vec<f64>>(),
-        )?
-        .f64(
-            "initial_process_value",
-            rows.iter()
-                .map(|r| r.1.initial_process_value)
-                .collect::<Vec<f64>>(),
-        )
+    long_table(ensembles, |e| sample_columns(&e.samples))
 }
 
 /// The traces of the samples drawn one by one, in one long table.
@@ -775,7 +610,7 @@ struct McSummary<'a> {
     /// for a `merge --partial` with samples missing.
     status: &'static str,
     #[serde(flatten)]
-    processes: BTreeMap<&'static str, &'a ProcessSummary>,
+    processes: BTreeMap<&'static str, &'a EnsembleSummary>,
 }
 
 fn summary_map(ensembles: &[Ensemble]) -> McSummary<'_> {
@@ -799,17 +634,18 @@ pub fn part_file(process: &str) -> String {
 /// The resolved case a shard ran, as TOML.
 pub const SHARD_CASE: &str = "case.toml";
 
-/// Runs shard `spec` of every selected process into `dir`: a part file per process (streamed,
-/// sample by sample), the resolved case, and `shard.json` last.
+/// Runs shard `spec` of every selected process into `dir` as `args` ask (`--envelope-sketch`,
+/// `--tolerance`): a part file per process (streamed, sample by sample), the resolved case, and
+/// `shard.json` last.
 fn run_shard(
     dir: &OutputDir,
     case: &Case,
     table: &toml::Table,
     spec: ShardSpec,
-    sketch: Option<usize>,
-    process: &str,
-    quiet: bool,
+    args: &McArgs,
 ) -> Result<()> {
+    let sketch = args.envelope_sketch.then_some(DEFAULT_SKETCH_CAPACITY);
+    let quiet = args.quiet || args.json;
     let n = case.stochastic.samples as u64;
     let range = shard_range(n, spec.index, spec.count).ok_or_else(|| {
         BadInput(format!(
@@ -818,7 +654,7 @@ fn run_shard(
         ))
     })?;
     let staging = dir.stage()?;
-    let processes = selected_processes(case, process)?;
+    let processes = selected_processes(case, &args.process)?;
     for (key, settings) in &processes {
         let mut writer = PartWriter::create(&staging.join(&part_file(key)))?;
         // The shard writes each sample as it comes: one chunk is in memory at a time.
@@ -829,6 +665,7 @@ fn run_shard(
             settings,
             range.clone(),
             sketch,
+            args.tolerance,
             held,
             quiet,
             &mut |s| writer.sample(s).map(|()| false),
@@ -849,6 +686,7 @@ fn run_shard(
         range: (range.start, range.end),
         processes: processes.iter().map(|(k, _)| k.to_string()).collect(),
         envelope_sketch: sketch,
+        tolerance: args.tolerance,
         args: shard::args_without_placement(),
     };
     write_json(&staging.join(shard::MANIFEST), &manifest)?;
@@ -874,13 +712,21 @@ pub fn run(args: &McArgs) -> Result<()> {
         .map(|dir| OutputDir::prepare(dir, "mc", args.force))
         .transpose()?;
     let (case, table) = case_with_flags(args.case.table()?, args)?;
+    if let Some(t) = args.tolerance
+        && !(t.is_finite() && t > 0.0)
+    {
+        return Err(BadInput(format!(
+            "--tolerance {t}: must be a positive number of S_ss percentage points"
+        ))
+        .into());
+    }
     let sketch = args.envelope_sketch.then_some(DEFAULT_SKETCH_CAPACITY);
     let quiet = args.quiet || args.json;
     if let Some(spec) = args.shard {
         let dir = out.as_ref().ok_or_else(|| {
             BadInput("--shard writes a shard for `drillstring merge`: it needs --out DIR".into())
         })?;
-        return run_shard(dir, &case, &table, spec, sketch, &args.process, quiet);
+        return run_shard(dir, &case, &table, spec, args);
     }
     let n = case.stochastic.samples as u64;
     let held = if sketch.is_some() {
@@ -896,6 +742,7 @@ pub fn run(args: &McArgs) -> Result<()> {
             &settings,
             0..n,
             sketch,
+            args.tolerance,
             held,
             quiet,
             &mut |_| Ok(true),
@@ -921,6 +768,20 @@ pub fn run(args: &McArgs) -> Result<()> {
             s.scheme.name,
             s.dt_s
         );
+        if let Some(c) = &s.step_choice {
+            println!(
+                "  Δ = {} s chosen for a tolerance of {} points on the mean S_ss: estimated error {:.3} points ({} pilot samples{})",
+                c.dt_s,
+                c.tolerance_pct,
+                c.error_estimate_pct,
+                c.pilot_samples,
+                if c.within_tolerance {
+                    ""
+                } else {
+                    "; no Δ meets the tolerance, the case's Δ is kept"
+                }
+            );
+        }
         println!(
             "  S_ss mean {:.2} %, std {:.2}, CoV {:.2} %, min {:.2}, 95 % [{:.2}, {:.2}]; deterministic {:.2} % ({} of {} samples above)",
             s.stick_slip_severity_pct.mean,

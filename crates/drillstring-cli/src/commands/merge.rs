@@ -74,7 +74,7 @@ fn check_shards(dirs: &[PathBuf], partial: bool) -> Result<(Vec<Shard>, Missing)
     let a = &first.manifest;
     for s in &shards[1..] {
         let b = &s.manifest;
-        let fields: [(&str, String, String); 8] = [
+        let fields: [(&str, String, String); 9] = [
             ("command", a.command.clone(), b.command.clone()),
             ("version", a.version.clone(), b.version.clone()),
             ("seed", a.seed.to_string(), b.seed.to_string()),
@@ -89,6 +89,11 @@ fn check_shards(dirs: &[PathBuf], partial: bool) -> Result<(Vec<Shard>, Missing)
                 "envelope sketch",
                 format!("{:?}", a.envelope_sketch),
                 format!("{:?}", b.envelope_sketch),
+            ),
+            (
+                "tolerance",
+                format!("{:?}", a.tolerance),
+                format!("{:?}", b.tolerance),
             ),
             ("case (hash)", a.case_hash.clone(), b.case_hash.clone()),
         ];
