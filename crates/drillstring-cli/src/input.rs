@@ -76,6 +76,17 @@ pub fn quantity_flag(
     })
 }
 
+/// Reads a grid flag (`start:end:count` or a list) whose values must all be positive, as the
+/// WOB and Ω of maps and stability scans.
+pub fn positive_grid_flag(flag: &str, spec: &str) -> Result<Vec<f64>> {
+    let values =
+        drillstring::study::parse_grid(spec).map_err(|e| BadInput(format!("--{flag}: {e}")))?;
+    if let Some(bad) = values.iter().find(|v| **v <= 0.0) {
+        return Err(BadInput(format!("--{flag}: {bad} must be > 0")).into());
+    }
+    Ok(values)
+}
+
 /// Reads the case file (if any) merged over the default case, as a TOML table.
 pub fn case_table(path: Option<&Path>) -> Result<toml::Table> {
     let text = match path {

@@ -14,10 +14,11 @@
 
 use crate::bit_rock::{BitLoadJacobian, BitMotion, BitRockLaw, NoSteadyState, law_from_settings};
 use crate::config::{Case, ModelKind};
-use crate::fe::{FeModel, axial_dof, torsion_dof};
+use crate::fe::{axial_dof, torsion_dof};
 use crate::modal::{BasisColumn, Constrained, ModeKind};
 use crate::reduced::ReducedModel;
 use crate::simulate::{Model, ResponseSummary, SimulationError, simulate_from, summarize};
+use crate::study::linspace;
 use nalgebra::{Cholesky, Complex, DMatrix, DVector, Dyn};
 use rayon::prelude::*;
 
@@ -396,8 +397,11 @@ pub struct Stability<'m> {
     section: Vec<usize>,
     /// Whether each constrained DOF is a rotation.
     torsional: Vec<bool>,
+    /// The damping force of the whole string translating at 1 m/s (1ᵀ D 1 over the axial DOFs).
     axial_drag: f64,
-    torsional_drag: f64,
+    /// The damping torque on each node of the string turning rigidly at 1 rad/s (the row sums
+    /// of D over the torsional DOFs).
+    node_damping: Vec<f64>,
 }
 
 /// Builds the bit–rock law for a weight on bit (N).
@@ -465,7 +469,11 @@ impl<'m> Stability<'m> {
         });
         let fe = &model.fe;
         let section_of_node = |node: usize| fe.elements[node.saturating_sub(1)].section;
-        let (axial_drag, torsional_drag) = rigid_drags(fe);
+        let row_sum = |dof: fn(usize) -> usize, i: usize| {
+            (0..fe.nodes())
+                .map(|j| fe.damping[(dof(i), dof(j))])
+                .sum::<f64>()
+        };
         Ok(Stability {
             model,
             laws: Laws::Case,
@@ -475,8 +483,8 @@ impl<'m> Stability<'m> {
             lumped: c.mass.row_iter().map(|r| r.sum()).collect(),
             section: c.free.iter().map(|&d| section_of_node(d / 2)).collect(),
             torsional: c.free.iter().map(|&d| d % 2 == 1).collect(),
-            axial_drag,
-            torsional_drag,
+            axial_drag: (0..fe.nodes()).map(|i| row_sum(axial_dof, i)).sum(),
+            node_damping: (0..fe.nodes()).map(|i| row_sum(torsion_dof, i)).collect(),
         })
     }
 
@@ -519,19 +527,12 @@ impl<'m> Stability<'m> {
                 reason,
             })?;
         let load = law.load(&bit, 1.0);
-        let fe = &self.model.fe;
         // The torque an element carries is t_bit plus the damping torque α (M 1)_i Ω of every
         // node below it (β K_e 1 = 0 for a rigid rotation); its twist is that torque over G I0/l.
-        let damping_torque = |node: usize| {
-            (0..fe.nodes())
-                .map(|j| fe.damping[(torsion_dof(node), torsion_dof(j))])
-                .sum::<f64>()
-                * top_speed
-        };
         let mut below = 0.0;
         let mut twist = 0.0;
-        for (e, el) in fe.elements.iter().enumerate().rev() {
-            below += damping_torque(e + 1);
+        for (e, el) in self.model.fe.elements.iter().enumerate().rev() {
+            below += self.node_damping[e + 1] * top_speed;
             let torque = load.torque + below;
             twist += torque * el.length / (el.shear_modulus * el.polar_moment);
         }
@@ -542,7 +543,7 @@ impl<'m> Stability<'m> {
             rate_of_penetration_m_per_h: bit.axial_speed * 3600.0,
             axial_force: load.axial_force,
             torque_on_bit: load.torque,
-            top_torque: load.torque + self.torsional_drag * top_speed,
+            top_torque: load.torque + self.node_damping.iter().sum::<f64>() * top_speed,
             twist,
         })
     }
@@ -1019,29 +1020,6 @@ fn study(
         scan,
         hidden,
     })
-}
-
-/// The damping force of the whole string translating at 1 m/s (1ᵀ D 1 over the axial DOFs) and
-/// the damping torque of it turning at 1 rad/s (over the torsional DOFs).
-fn rigid_drags(fe: &FeModel) -> (f64, f64) {
-    let sum = |dof: fn(usize) -> usize| {
-        (0..fe.nodes())
-            .flat_map(|i| (0..fe.nodes()).map(move |j| (dof(i), dof(j))))
-            .map(|(r, c)| fe.damping[(r, c)])
-            .sum::<f64>()
-    };
-    (sum(axial_dof), sum(torsion_dof))
-}
-
-/// `n` points from `lo` to `hi` inclusive.
-pub fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
-    match n {
-        0 => Vec::new(),
-        1 => vec![lo],
-        _ => (0..n)
-            .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
-            .collect(),
-    }
 }
 
 /// S_ss below which a motion counts as steady drilling, %.

@@ -177,16 +177,24 @@ pub fn parse_grid(spec: &str) -> Result<Vec<f64>, StudyError> {
                 1 if start != end => Err(err(
                     "one point cannot span two different ends; use a single value".into(),
                 )),
-                1 => Ok(vec![start]),
-                n => Ok((0..n)
-                    .map(|i| start + (end - start) * i as f64 / (n - 1) as f64)
-                    .collect()),
+                n => Ok(linspace(start, end, n)),
             }
         }
         [list] => list.split(',').map(number).collect(),
         _ => Err(err(
             "expected start:end:count (e.g. 60:120:13) or a list (e.g. 60,70,80)".into(),
         )),
+    }
+}
+
+/// `n` points from `lo` to `hi` inclusive (`lo` alone when `n` is 1).
+pub fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    match n {
+        0 => Vec::new(),
+        1 => vec![lo],
+        _ => (0..n)
+            .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+            .collect(),
     }
 }
 

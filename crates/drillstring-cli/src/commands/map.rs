@@ -6,7 +6,7 @@ use crate::commands::grid_runner::{
     stochastic_outcome,
 };
 use crate::figures;
-use crate::input::{BadInput, CaseArgs, set_key};
+use crate::input::{BadInput, CaseArgs, positive_grid_flag, set_key};
 use crate::outcome::Outcome;
 use crate::output::{OutputDir, SUMMARY, write_json};
 use crate::table::Table;
@@ -14,7 +14,7 @@ use anyhow::Result;
 use clap::Args;
 use drillstring::study::{
     Axis, Combination, SEVERE_STICK_SLIP_PCT, STICK_SLIP_ONSET_PCT, Study, first_reaching,
-    level_crossing, parse_grid,
+    level_crossing,
 };
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
@@ -81,14 +81,6 @@ impl Grid {
         }
         out
     }
-}
-
-fn grid_flag(flag: &str, spec: &str) -> Result<Vec<f64>> {
-    let values = parse_grid(spec).map_err(|e| BadInput(format!("--{flag}: {e}")))?;
-    if let Some(bad) = values.iter().find(|v| **v <= 0.0) {
-        return Err(BadInput(format!("--{flag}: {bad} must be > 0")).into());
-    }
-    Ok(values)
 }
 
 /// What `summary.json` holds.
@@ -179,8 +171,8 @@ fn execute(args: &MapArgs, dir: &OutputDir) -> Result<Option<(Grid, GridRun, Map
                 .into());
             }
         },
-        wob_kn: grid_flag("wob", &args.wob)?,
-        rpm: grid_flag("rpm", &args.rpm)?,
+        wob_kn: positive_grid_flag("wob", &args.wob)?,
+        rpm: positive_grid_flag("rpm", &args.rpm)?,
     };
     let mut axes = Vec::new();
     if stochastic {

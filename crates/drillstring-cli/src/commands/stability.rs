@@ -4,7 +4,7 @@
 //! analysis, and with `--branch` the quasi-static up- and down-sweeps that show hysteresis.
 
 use crate::figures::{self, BranchFigure, GrowthRates, HopfCurve};
-use crate::input::{BadInput, CaseArgs};
+use crate::input::{BadInput, CaseArgs, positive_grid_flag};
 use crate::output::{OutputDir, SUMMARY, print_json, write_json};
 use crate::table::Table;
 use anyhow::Result;
@@ -15,7 +15,6 @@ use drillstring::stability::{
     AxisScan, Branch, Crossing, DEFAULT_SCAN_POINTS, HiddenInstability, Stability, SteadyState,
     branch, scan_top_speed, scan_weight_on_bit,
 };
-use drillstring::study::parse_grid;
 use std::f64::consts::PI;
 use std::path::PathBuf;
 
@@ -133,14 +132,6 @@ fn rpm(rad_s: f64) -> f64 {
     rad_s * 30.0 / PI
 }
 
-fn grid(flag: &str, spec: &str) -> Result<Vec<f64>> {
-    let values = parse_grid(spec).map_err(|e| BadInput(format!("--{flag}: {e}")))?;
-    if let Some(bad) = values.iter().find(|v| v.is_nan() || **v <= 0.0) {
-        return Err(BadInput(format!("--{flag}: {bad} must be > 0")).into());
-    }
-    Ok(values)
-}
-
 /// Runs the command.
 pub fn run(args: &StabilityArgs) -> Result<()> {
     let out = args
@@ -177,14 +168,14 @@ fn execute(args: &StabilityArgs, out: Option<&OutputDir>) -> Result<StabilityRep
             ModelKind::Reduced
         };
     }
-    let speeds: Vec<f64> = grid("rpm", &args.rpm)?
+    let speeds: Vec<f64> = positive_grid_flag("rpm", &args.rpm)?
         .iter()
         .map(|r| r * PI / 30.0)
         .collect();
     let weights: Option<Vec<f64>> = args
         .wob
         .as_deref()
-        .map(|w| grid("wob", w))
+        .map(|w| positive_grid_flag("wob", w))
         .transpose()?
         .map(|w| w.iter().map(|k| k * 1e3).collect());
     if args.branch && !(args.window > 0.0 && args.window <= args.duration) {
@@ -210,7 +201,7 @@ fn execute(args: &StabilityArgs, out: Option<&OutputDir>) -> Result<StabilityRep
                 .into());
             }
         };
-        let weights = weights.unwrap_or_else(|| drillstring::stability::linspace(50e3, 120e3, 71));
+        let weights = weights.unwrap_or_else(|| drillstring::study::linspace(50e3, 120e3, 71));
         let progress =
             crate::progress::bar(2 * weights.len() as u64, "Sweeping", "points", args.json);
         let b = branch(

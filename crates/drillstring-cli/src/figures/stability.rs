@@ -2,7 +2,7 @@
 //! rates of the leading modes against WOB, and the S_ss of quasi-static up- and down-sweeps
 //! beside the linear threshold.
 
-use super::style::line;
+use super::style::{line, rpm_axis, wob_axis};
 use crate::plot::{Figure, Panel, Series, Style, render};
 use anyhow::Result;
 use std::path::Path;
@@ -48,14 +48,6 @@ pub struct BranchFigure {
     pub coexistence_kn: Vec<(f64, f64)>,
 }
 
-fn wob_label() -> String {
-    "Weight on bit WOB (kN)".into()
-}
-
-fn rpm_label() -> String {
-    "Top speed Ω (RPM)".into()
-}
-
 /// hopf_curve: WOB_crit against Ω (the onset as a line) with the other crossings as markers,
 /// one colour per mode.
 pub fn render_hopf_curve(d: &HopfCurve, dir: &Path) -> Result<()> {
@@ -95,8 +87,8 @@ pub fn render_hopf_curve(d: &HopfCurve, dir: &Path) -> Result<()> {
             d.model
         ),
         panels: vec![Panel {
-            x_label: wob_label(),
-            y_label: rpm_label(),
+            x_label: wob_axis(),
+            y_label: rpm_axis(),
             series,
             ..Panel::default()
         }],
@@ -145,7 +137,7 @@ pub fn render_growth_rates(d: &GrowthRates, dir: &Path) -> Result<()> {
     let fig = Figure {
         title,
         panels: vec![Panel {
-            x_label: wob_label(),
+            x_label: wob_axis(),
             y_label: "Growth rate Re λ (1/s)".into(),
             series,
             hlines: vec![(0.0, String::new())],
@@ -186,7 +178,7 @@ pub fn render_branch(d: &BranchFigure, dir: &Path) -> Result<()> {
     let fig = Figure {
         title,
         panels: vec![Panel {
-            x_label: wob_label(),
+            x_label: wob_axis(),
             y_label: "Stick-slip severity S_ss (%)".into(),
             series: vec![
                 Series {

@@ -3,7 +3,7 @@
 //! curves (Figs 3.35–3.37, 3.39–3.40), bit-speed overlays (Figs 3.38, 3.41) and ECDFs of S_ss
 //! (Figs 4.33, 4.35).
 
-use super::style::{kilo, time_axis};
+use super::style::{kilo, rpm_axis, time_axis, wob_axis};
 use crate::outcome::Outcome;
 use crate::plot::{Band, Figure, Heatmap, Panel, Series, Style, render, render_heatmap};
 use anyhow::Result;
@@ -33,14 +33,6 @@ pub struct MapData<'a> {
 
 fn severity_label() -> String {
     "Stick-slip severity (%)".into()
-}
-
-fn wob_axis() -> String {
-    "Weight on bit WOB (kN)".into()
-}
-
-fn rpm_axis() -> String {
-    "Top speed Ω (RPM)".into()
 }
 
 fn process_label(p: &str) -> &str {

@@ -15,6 +15,16 @@ pub fn depth_axis() -> String {
     "Depth (m)".into()
 }
 
+/// Label of every weight-on-bit axis.
+pub fn wob_axis() -> String {
+    "Weight on bit WOB (kN)".into()
+}
+
+/// Label of every top-speed axis.
+pub fn rpm_axis() -> String {
+    "Top speed Ω (RPM)".into()
+}
+
 /// x label of every time history.
 pub fn time_axis() -> String {
     "Time (s)".into()
