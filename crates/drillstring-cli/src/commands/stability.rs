@@ -222,13 +222,15 @@ fn execute(args: &StabilityArgs, out: Option<&OutputDir>) -> Result<StabilityRep
     } else {
         (scan_weight_on_bit(&model, kind, &speeds, None)?, None)
     };
+    // One linearization serves the reports' steady states and the growth-rate figure.
+    let analysis = Stability::new(&model, kind)?;
     let report = StabilityReport {
         status: "complete",
         model: kind.name(),
         law: case.bit_rock.name().to_string(),
         scans: scans
             .iter()
-            .map(|s| scan_report(&model, kind, &case, s))
+            .map(|s| scan_report(&analysis, &case, s))
             .collect::<Result<_>>()?,
         branch: branch_result,
         wall_time_s: started.elapsed().as_secs_f64(),
@@ -241,7 +243,7 @@ fn execute(args: &StabilityArgs, out: Option<&OutputDir>) -> Result<StabilityRep
             .iter()
             .filter(|s| s.varies_weight_on_bit && s.scan.points.len() == DEFAULT_SCAN_POINTS)
             .collect();
-        render(&model, kind, &case, &curve, &report, staging.path())?;
+        render(&analysis, &case, &curve, &report, staging.path())?;
         write_json(&staging.join(SUMMARY), &report)?;
         staging.commit()?;
     }
@@ -290,7 +292,7 @@ fn hidden_row(h: &HiddenInstability) -> HiddenRow {
     }
 }
 
-fn scan_report(model: &Model, kind: ModelKind, case: &Case, s: &AxisScan) -> Result<ScanReport> {
+fn scan_report(analysis: &Stability, case: &Case, s: &AxisScan) -> Result<ScanReport> {
     let display = |x: f64| {
         if s.varies_weight_on_bit {
             x / 1e3
@@ -308,7 +310,7 @@ fn scan_report(model: &Model, kind: ModelKind, case: &Case, s: &AxisScan) -> Res
             } else {
                 (c.at, s.fixed)
             };
-            Stability::new(model, kind)?.steady_state(speed, wob)
+            analysis.steady_state(speed, wob)
         })
         .transpose()?;
     Ok(ScanReport {
@@ -465,8 +467,7 @@ fn write_tables(case: &Case, r: &StabilityReport, path: &std::path::Path) -> Res
 }
 
 fn render(
-    model: &Model,
-    kind: ModelKind,
+    analysis: &Stability,
     case: &Case,
     scans: &[&AxisScan],
     r: &StabilityReport,
@@ -491,7 +492,7 @@ fn render(
                     .iter()
                     .map(|s| s.scan.onset().map(|c| c.at / 1e3))
                     .collect(),
-                model: kind.name(),
+                model: analysis.kind().name(),
             },
             dir,
         )?;
@@ -506,7 +507,6 @@ fn render(
                 .total_cmp(&(b.fixed - case.operation.top_speed).abs())
         })
     {
-        let analysis = Stability::new(model, kind)?;
         let mut lines: Vec<(usize, f64, Vec<f64>)> = Vec::new();
         let wob: Vec<f64> = s.scan.points.iter().map(|p| p.at).collect();
         for (i, &w) in wob.iter().enumerate() {
