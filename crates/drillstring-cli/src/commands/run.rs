@@ -170,6 +170,33 @@ fn kn(wob_kn: f64) -> String {
     format!("{wob_kn}kN")
 }
 
+/// The deterministic map of the run's case under `law` over the (WOB, Ω) grid, written to
+/// `out`, with progress bars unless `quiet`.
+fn deterministic_map(
+    args: &RunArgs,
+    law: LawArg,
+    (wob, rpm): (&str, &str),
+    quiet: bool,
+    out: PathBuf,
+) -> MapArgs {
+    MapArgs {
+        case: args.case.clone(),
+        law,
+        wob: wob.into(),
+        rpm: rpm.into(),
+        samples: None,
+        process: None,
+        seed: None,
+        top_drive: Default::default(),
+        quiet,
+        out,
+        force: false,
+        shard: None,
+        shard_samples: false,
+        compare_top_drives: None,
+    }
+}
+
 /// The number of steps of a plan: modes, the deterministic runs, the map, the linear
 /// stability, the top-drive comparison, the RGD law's study and its map, the ensembles and
 /// the report.
@@ -312,20 +339,14 @@ pub fn run(args: &RunArgs) -> Result<()> {
     steps.run("stability map (Fig 3.32)", || {
         map::write_map(
             &MapArgs {
-                case: args.case.clone(),
-                law: LawArg::default(),
-                wob: map_wob.into(),
-                rpm: map_rpm.into(),
-                samples: None,
-                process: None,
-                seed: None,
-                top_drive: Default::default(),
-                quiet: bars_off,
-                out: out_path.join("map"),
-                force: false,
-                shard: None,
-                shard_samples: false,
                 compare_top_drives: Some(MAP_COMPARED_TOP_DRIVES.into()),
+                ..deterministic_map(
+                    args,
+                    LawArg::default(),
+                    plan.map,
+                    bars_off,
+                    out_path.join("map"),
+                )
             },
             &out.sub("map", "map")?,
         )
@@ -503,43 +524,27 @@ pub fn run(args: &RunArgs) -> Result<()> {
         // A step of the study, not a command of its own: the whole run regenerates it.
         command: format!("drillstring run{config_flag}"),
     });
-    {
-        let (rgd_wob, rgd_rpm) = plan.rgd_map;
-        steps.run("stability map under the RGD law", || {
-            map::write_map(
-                &MapArgs {
-                    case: args.case.clone(),
-                    law: LawArg {
-                        law: Some("rgd".into()),
-                    },
-                    wob: rgd_wob.into(),
-                    rpm: rgd_rpm.into(),
-                    samples: None,
-                    process: None,
-                    seed: None,
-                    top_drive: Default::default(),
-                    quiet: bars_off,
-                    out: out_path.join("rgd-map"),
-                    force: false,
-                    shard: None,
-                    shard_samples: false,
-                    compare_top_drives: None,
-                },
-                &out.sub("rgd-map", "map")?,
-            )
-            .map(|compute| ((), compute))
-        })?;
-        studies.push(StudyRecord {
-            folder: "rgd-map".into(),
-            kind: "rgd-map".into(),
-            weight_on_bit_kn: None,
-            model: None,
-            command: format!(
-                "drillstring map{config_flag} --law rgd --wob {rgd_wob} --rpm {rgd_rpm} --out {}",
-                regenerate_dir("rgd-map")
-            ),
-        });
-    }
+    steps.run("stability map under the RGD law", || {
+        let law = LawArg {
+            law: Some("rgd".into()),
+        };
+        map::write_map(
+            &deterministic_map(args, law, plan.rgd_map, bars_off, out_path.join("rgd-map")),
+            &out.sub("rgd-map", "map")?,
+        )
+        .map(|compute| ((), compute))
+    })?;
+    let (rgd_wob, rgd_rpm) = plan.rgd_map;
+    studies.push(StudyRecord {
+        folder: "rgd-map".into(),
+        kind: "rgd-map".into(),
+        weight_on_bit_kn: None,
+        model: None,
+        command: format!(
+            "drillstring map{config_flag} --law rgd --wob {rgd_wob} --rpm {rgd_rpm} --out {}",
+            regenerate_dir("rgd-map")
+        ),
+    });
 
     let wall = started.elapsed().as_secs_f64();
     // Only a run of the whole study at fewer samples can be scaled up; a quick run has another
