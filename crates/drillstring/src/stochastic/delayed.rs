@@ -111,16 +111,13 @@ where
     ) -> DelayedLanes<'a, W, V, L, P> {
         let model = sys.model;
         let coefficients = ExponentialCoefficients::new(model, sys.process, dt);
-        let position_gain = [
-            dot(&model.bit_axial_position, &coefficients.hold_force),
-            dot(&model.bit_axial_position, &coefficients.hold_torque),
-        ];
+        let position_gain = coefficients.hold.response(&model.bit_axial_position);
         let motor_gain = coefficients.motor.as_ref().map_or([0.0; 4], |m| {
             [
                 m.g[0],
                 m.g[1],
                 m.g[2],
-                dot(&model.bit_axial_position, &m.hold),
+                m.hold.dot(&model.bit_axial_position),
             ]
         });
         let xi: Vec<V> = start[..sys.states()].iter().map(|&v| V::splat(v)).collect();
@@ -207,7 +204,7 @@ where
         let gain = [c.g[0], c.g[1], c.g[2], self.position_gain];
         // The end-of-step motor demand without the held terms, per lane.
         let demand_free = c.motor.as_ref().map(|m| {
-            (project(&m.row, &self.xi) + V::splat(m.constant + m.slope * (t0 + dt)))
+            (m.row.project(&self.xi) + V::splat(m.constant + m.slope * (t0 + dt)))
                 .to_lanes()
                 .0
         });
@@ -271,14 +268,10 @@ where
             torque[l] = load.torque;
         }
         let (force, torque) = (V::from_lanes(Lanes(force)), V::from_lanes(Lanes(torque)));
-        for i in 0..self.xi.len() {
-            self.xi[i] -= force * c.hold_force[i] + torque * c.hold_torque[i];
-        }
+        c.hold.apply(&mut self.xi, force, torque);
         if let Some(m) = &c.motor {
-            let excess = V::from_lanes(Lanes(excess));
-            for (x, h) in self.xi.iter_mut().zip(&m.hold) {
-                *x += excess * *h;
-            }
+            m.hold
+                .add_scaled(&mut self.xi, V::from_lanes(Lanes(excess)));
         }
         self.time = t0 + dt;
         failures

@@ -45,16 +45,164 @@ pub(super) struct BlockTransition {
     pub(super) constant: [f64; 2],
     /// See `constant`.
     pub(super) slope: [f64; 2],
+    /// What the block's states add to the bit's axial speed, angular speed and angle.
+    pub(super) reads: [BlockRead; 3],
+}
+
+/// One block's share of a readout row, without the entries that are exactly zero: a
+/// coordinate of the reduced model reads one field of the bit (a modal displacement its
+/// angle, a modal velocity its speeds), and every product left out is one the sum cannot
+/// feel, so the readout keeps the bits of the dense sum (see [`SparseVector`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum BlockRead {
+    /// Neither state is read.
+    Neither,
+    /// Only the first state is read, with this weight.
+    First(f64),
+    /// Only the second state.
+    Second(f64),
+    /// Both states.
+    Both(f64, f64),
+}
+
+impl BlockRead {
+    /// The share of `row` on the states `k..k + size`.
+    fn new(row: &[f64], k: usize, size: usize) -> BlockRead {
+        let second = if size == 2 { row[k + 1] } else { 0.0 };
+        match (row[k] != 0.0, second != 0.0) {
+            (false, false) => BlockRead::Neither,
+            (true, false) => BlockRead::First(row[k]),
+            (false, true) => BlockRead::Second(second),
+            (true, true) => BlockRead::Both(row[k], second),
+        }
+    }
+
+    /// Adds the share read off the block's new states (e₀, e₁) to `sum`, grouped as the dense
+    /// sum `sum += e₀ r₀ + e₁ r₁` is.
+    #[inline(always)]
+    fn accumulate<const W: usize, V: Vector<W>>(self, sum: &mut V, e0: V, e1: V) {
+        match self {
+            BlockRead::Neither => {}
+            BlockRead::First(r) => *sum += e0 * r,
+            BlockRead::Second(r) => *sum += e1 * r,
+            BlockRead::Both(r0, r1) => *sum += e0 * r0 + e1 * r1,
+        }
+    }
+}
+
+/// A vector of the reduced model with its exact zeros left out. The modal coordinates of an
+/// axial mode take no torque and those of a torsional mode no force, so about half of each
+/// input and readout vector is zero, and the kernels skip those products. A sum over the
+/// entries in index order keeps the bits of the dense sum: a product with a zero is a signed
+/// zero, and adding one to a partial sum that started at +0 never changes it.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct SparseVector(Vec<(usize, f64)>);
+
+impl SparseVector {
+    pub(super) fn new(dense: &[f64]) -> SparseVector {
+        SparseVector(
+            dense
+                .iter()
+                .enumerate()
+                .filter(|&(_, &v)| v != 0.0)
+                .map(|(i, &v)| (i, v))
+                .collect(),
+        )
+    }
+
+    /// Σᵢ vᵢ xᵢ lane by lane, in index order as [`project`].
+    #[inline(always)]
+    pub(super) fn project<const W: usize, V: Vector<W>>(&self, x: &[V]) -> V {
+        let mut sum = V::splat(0.0);
+        for &(i, v) in &self.0 {
+            sum += x[i] * v;
+        }
+        sum
+    }
+
+    /// x += s v lane by lane.
+    #[inline(always)]
+    pub(super) fn add_scaled<const W: usize, V: Vector<W>>(&self, x: &mut [V], s: V) {
+        for &(i, v) in &self.0 {
+            x[i] += s * v;
+        }
+    }
+
+    /// row · v.
+    pub(super) fn dot(&self, row: &[f64]) -> f64 {
+        self.0.iter().map(|&(i, v)| row[i] * v).sum()
+    }
+}
+
+/// The response of the state to the bit load (f, t) held over a step, applied as
+/// ξ −= f h_f + t h_t, split by which of the two an entry takes so that the update skips
+/// the exact zeros (the entries of an axial mode take no torque, of a torsional mode no
+/// force) and keeps the bits of the dense update.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct LoadHold {
+    /// Entries taking the force only: (index, h_f).
+    force: Vec<(usize, f64)>,
+    /// Entries taking the torque only: (index, h_t).
+    torque: Vec<(usize, f64)>,
+    /// Entries taking both: (index, h_f, h_t).
+    both: Vec<(usize, f64, f64)>,
+}
+
+impl LoadHold {
+    fn new(force: &[f64], torque: &[f64]) -> LoadHold {
+        let mut hold = LoadHold {
+            force: Vec::new(),
+            torque: Vec::new(),
+            both: Vec::new(),
+        };
+        for (i, (&f, &t)) in force.iter().zip(torque).enumerate() {
+            match (f != 0.0, t != 0.0) {
+                (false, false) => {}
+                (true, false) => hold.force.push((i, f)),
+                (false, true) => hold.torque.push((i, t)),
+                (true, true) => hold.both.push((i, f, t)),
+            }
+        }
+        hold
+    }
+
+    /// ξ −= f h_f + t h_t lane by lane.
+    #[inline(always)]
+    pub(super) fn apply<const W: usize, V: Vector<W>>(&self, xi: &mut [V], force: V, torque: V) {
+        for &(i, f) in &self.force {
+            xi[i] -= force * f;
+        }
+        for &(i, t) in &self.torque {
+            xi[i] -= torque * t;
+        }
+        for &(i, f, t) in &self.both {
+            xi[i] -= force * f + torque * t;
+        }
+    }
+
+    /// (row · h_f, row · h_t).
+    pub(super) fn response(&self, row: &[f64]) -> [f64; 2] {
+        let mut out = [0.0; 2];
+        for &(i, f) in &self.force {
+            out[0] += row[i] * f;
+        }
+        for &(i, t) in &self.torque {
+            out[1] += row[i] * t;
+        }
+        for &(i, f, t) in &self.both {
+            out[0] += row[i] * f;
+            out[1] += row[i] * t;
+        }
+        out
+    }
 }
 
 /// The exact transition of the whole model over one step Δ.
 #[derive(Debug, Clone)]
 pub(super) struct ExponentialCoefficients {
     pub(super) blocks: Vec<BlockTransition>,
-    /// Response of the state to a unit axial bit force held over the step (applied as −f).
-    pub(super) hold_force: Vec<f64>,
-    /// Response of the state to a unit torque on bit held over the step (applied as −t).
-    pub(super) hold_torque: Vec<f64>,
+    /// Response of the state to the bit load held over the step.
+    pub(super) hold: LoadHold,
     /// Sensitivity of the end-of-step bit motion (u̇, w, θ) to the held bit load (f, t).
     pub(super) g: [[f64; 2]; 3],
     /// (e^{−κΔ}, σ·spread) of [`transition_factors`] when the process does not depend on the
@@ -70,13 +218,13 @@ pub(super) struct MotorHold {
     /// T_max, N m.
     pub(super) limit: f64,
     /// The demand T_m = row·ξ + constant + slope·t.
-    pub(super) row: Vec<f64>,
+    pub(super) row: SparseVector,
     /// See `row`.
     pub(super) constant: f64,
     /// See `row`.
     pub(super) slope: f64,
     /// Response of the state to a unit excess held over the step (applied as +e).
-    pub(super) hold: Vec<f64>,
+    pub(super) hold: SparseVector,
     /// Sensitivity of the end-of-step bit motion (u̇, w, θ) to the held excess.
     pub(super) g: [f64; 3],
     /// Sensitivity of the end-of-step demand to the held bit load (f, t) (applied as −F).
@@ -156,6 +304,8 @@ impl ExponentialCoefficients {
                 phi,
                 constant: [g0[0] + ramp[0], g0[1] + ramp[1]],
                 slope: g1,
+                reads: [&model.bit_axial_speed, &model.bit_speed, &model.bit_angle]
+                    .map(|row| BlockRead::new(row, k, size)),
             });
             k += size;
         }
@@ -168,7 +318,7 @@ impl ExponentialCoefficients {
             let demand = &model.top_torque;
             MotorHold {
                 limit: m.limit,
-                row: demand.state.clone(),
+                row: SparseVector::new(&demand.state),
                 constant: demand.constant,
                 slope: demand.slope,
                 g: rows.map(|row| dot(row, &hold_motor)),
@@ -177,13 +327,12 @@ impl ExponentialCoefficients {
                     dot(&demand.state, &hold_torque),
                 ],
                 self_gain: 1.0 + dot(&demand.state, &hold_motor),
-                hold: hold_motor,
+                hold: SparseVector::new(&hold_motor),
             }
         });
         ExponentialCoefficients {
             blocks,
-            hold_force,
-            hold_torque,
+            hold: LoadHold::new(&hold_force, &hold_torque),
             g,
             process_transition: {
                 let (slow, fast) = (process.coefficients(0.0), process.coefficients(1.0));
@@ -360,7 +509,6 @@ where
             return std::array::from_fn(|l| alive.test(l).then_some(StepFailure::NoConvergence));
         }
         let state = &mut self.state;
-        let model = sys.model;
         let t0 = state.time;
 
         // H first: Itô, with the bit speed at the start of the step.
@@ -376,30 +524,28 @@ where
 
         // Free response (no bit load) with the exact top-boundary forcing.
         let mut free = [V::splat(0.0); 3];
-        let (ud, w, th) = (&model.bit_axial_speed, &model.bit_speed, &model.bit_angle);
         for b in &c.blocks {
             let k = b.offset;
-            if b.size == 2 {
+            let (e0, e1) = if b.size == 2 {
                 let (x0, x1) = (state.xi[k], state.xi[k + 1]);
                 let e0 = x0 * b.phi[0][0] + x1 * b.phi[0][1] + (b.constant[0] + b.slope[0] * t0);
                 let e1 = x0 * b.phi[1][0] + x1 * b.phi[1][1] + (b.constant[1] + b.slope[1] * t0);
                 state.xi[k] = e0;
                 state.xi[k + 1] = e1;
-                free[0] += e0 * ud[k] + e1 * ud[k + 1];
-                free[1] += e0 * w[k] + e1 * w[k + 1];
-                free[2] += e0 * th[k] + e1 * th[k + 1];
+                (e0, e1)
             } else {
                 let e0 = state.xi[k] * b.phi[0][0] + (b.constant[0] + b.slope[0] * t0);
                 state.xi[k] = e0;
-                free[0] += e0 * ud[k];
-                free[1] += e0 * w[k];
-                free[2] += e0 * th[k];
+                (e0, e0)
+            };
+            for (read, sum) in b.reads.iter().zip(&mut free) {
+                read.accumulate(sum, e0, e1);
             }
         }
 
         // The end-of-step demand without the held terms.
         let demand_free =
-            motor.map(|m| project(&m.row, &state.xi) + V::splat(m.constant + m.slope * (t0 + dt)));
+            motor.map(|m| m.row.project(&state.xi) + V::splat(m.constant + m.slope * (t0 + dt)));
 
         // Solve s = free − G·F(s) + g_m e(F(s)) for the end-of-step bit motion s = (u̇, w, θ),
         // per lane.
@@ -480,16 +626,12 @@ where
             }
         }
 
-        for i in 0..state.xi.len() {
-            state.xi[i] -= load.axial_force * c.hold_force[i] + load.torque * c.hold_torque[i];
-        }
+        c.hold.apply(&mut state.xi, load.axial_force, load.torque);
         if let (Some(m), Some(d)) = (motor, demand_free) {
             // Within the branch the excess is linear in the load, so at the linearized load it
             // is consistent with s.
             let (e, _) = motor_excess(m, d, &load);
-            for (x, h) in state.xi.iter_mut().zip(&m.hold) {
-                *x += e * *h;
-            }
+            m.hold.add_scaled(&mut state.xi, e);
         }
         state.time = t0 + dt;
         state.motion = BitMotion {
