@@ -201,6 +201,13 @@ pub trait BitRockLaw: Send + Sync + std::fmt::Debug {
         false
     }
 
+    /// Whether the load may depend on the bit angle θ. A law whose ∂F/∂θ is identically zero
+    /// says `false`, and the exponential Monte Carlo kernel then solves its Newton step for
+    /// (u̇, w) alone ([`crate::stochastic::ExponentialLanes`]).
+    fn reads_angle(&self) -> bool {
+        true
+    }
+
     /// Weight on bit W̄ob the law was built for, N.
     fn nominal_weight_on_bit(&self) -> f64;
 

@@ -210,6 +210,11 @@ impl BitRockLaw for TuckerWang {
         self.weight_on_bit
     }
 
+    /// Eqs (3.33)–(3.34) read the bit's speeds only.
+    fn reads_angle(&self) -> bool {
+        false
+    }
+
     /// δ_c = u̇/θ̇ regularized like t_bit's a4 Z² u̇/w: u̇ w/(w² + ε²), with this law's ε.
     fn depth_of_cut(&self, motion: &BitMotion) -> f64 {
         let w = motion.angular_speed;

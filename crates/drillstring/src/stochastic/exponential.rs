@@ -463,10 +463,14 @@ where
 
     #[inline(always)]
     fn step(&mut self, xi: Lanes<W>) -> [Option<StepFailure>; W] {
-        if self.coefficients.motor.is_some() {
-            self.advance::<true>(xi)
-        } else {
-            self.advance::<false>(xi)
+        match (
+            self.coefficients.motor.is_some(),
+            self.sys.law.reads_angle(),
+        ) {
+            (true, true) => self.advance::<true, true>(xi),
+            (true, false) => self.advance::<true, false>(xi),
+            (false, true) => self.advance::<false, true>(xi),
+            (false, false) => self.advance::<false, false>(xi),
         }
     }
 
@@ -494,10 +498,14 @@ where
     L: BitRockLaw + LaneLaw + ?Sized,
     P: Process + LaneProcess + ?Sized,
 {
-    /// One step; `LIMITED` says whether the model has a motor torque limit (a constant of the
-    /// run, so each kernel is compiled with or without its terms).
+    /// One step; `LIMITED` says whether the model has a motor torque limit and `ANGLE`
+    /// whether the law reads the bit angle ([`BitRockLaw::reads_angle`]): constants of the run,
+    /// so each kernel is compiled with or without their terms.
     #[inline(always)]
-    fn advance<const LIMITED: bool>(&mut self, xi: Lanes<W>) -> [Option<StepFailure>; W] {
+    fn advance<const LIMITED: bool, const ANGLE: bool>(
+        &mut self,
+        xi: Lanes<W>,
+    ) -> [Option<StepFailure>; W] {
         let xi = V::from_lanes(xi);
         let (sys, c, dt) = (&self.sys, &self.coefficients, self.dt);
         let motor = if LIMITED { c.motor.as_ref() } else { None };
@@ -583,7 +591,11 @@ where
                     }
                 }
             }
-            let (delta, solvable) = solve3(&jac, &r);
+            let (delta, solvable) = if ANGLE {
+                solve3(&jac, &r)
+            } else {
+                solve_angle_free(&jac, &r)
+            };
             let singular = active.and_not(solvable);
             if singular.any() {
                 any_failed = true;
@@ -741,6 +753,24 @@ pub const MAX_NEWTON_ITERATIONS: usize = 30;
 /// 1.6·10⁻⁷ percentage points.
 pub const NEWTON_TOLERANCE: f64 = 1e-4;
 
+/// Solves the Newton system of a law that does not read the bit angle: ∂F/∂θ = 0 makes the
+/// third column of J = I + G ∂F/∂s the unit vector e₃ (the motor's excess, a function of the
+/// load, keeps it so), so (δu̇, δw) solve the leading 2×2 block by Cramer's rule and
+/// δθ = r₃ − J₃₁ δu̇ − J₃₂ δw. The mask says where the determinant is non-zero and finite.
+#[inline(always)]
+fn solve_angle_free<const W: usize, V: Vector<W>>(
+    a: &[[V; 3]; 3],
+    b: &[V; 3],
+) -> ([V; 3], V::Mask) {
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    let solvable = det.is_finite().and_not(det.equals(V::splat(0.0)));
+    let inv = V::splat(1.0) / det;
+    let x0 = (b[0] * a[1][1] - a[0][1] * b[1]) * inv;
+    let x1 = (a[0][0] * b[1] - a[1][0] * b[0]) * inv;
+    let x2 = b[2] - a[2][0] * x0 - a[2][1] * x1;
+    ([x0, x1, x2], solvable)
+}
+
 /// Solves a 3×3 system per lane by Cramer's rule (the Newton matrix I + G ∂F/∂s is far from
 /// singular); the mask says where the determinant is non-zero and finite.
 #[inline(always)]
@@ -764,4 +794,45 @@ fn solve3<const W: usize, V: Vector<W>>(a: &[[V; 3]; 3], b: &[V; 3]) -> ([V; 3],
         + b[0] * c02)
         * inv;
     ([x0, x1, x2], solvable)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_angle_free_newton_solve_is_the_full_solve_when_the_angle_column_is_a_unit_vector() {
+        // Entries of the size a Newton matrix I + G ∂F/∂s has on the default case.
+        let mut seed = 7_u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
+        };
+        for _ in 0..100 {
+            let mut a = [[Lanes::<1>::splat(0.0); 3]; 3];
+            for row in &mut a {
+                row[0] = Lanes::splat(next());
+                row[1] = Lanes::splat(next());
+            }
+            a[0][0] += Lanes::splat(3.0);
+            a[1][1] += Lanes::splat(3.0);
+            a[2][2] = Lanes::splat(1.0);
+            let b = [next(), next(), next()].map(Lanes::<1>::splat);
+            let (full, full_ok) = solve3(&a, &b);
+            let (free, free_ok) = solve_angle_free(&a, &b);
+            assert!(full_ok.test(0) && free_ok.test(0));
+            for k in 0..3 {
+                let (x, y) = (full[k].get(), free[k].get());
+                assert!((x - y).abs() <= 1e-13 * (1.0 + x.abs()), "{k}: {x} vs {y}");
+            }
+        }
+        let singular = [[Lanes::<1>::splat(1.0); 3]; 3];
+        assert!(
+            !solve_angle_free(&singular, &[Lanes::splat(1.0); 3])
+                .1
+                .test(0)
+        );
+    }
 }
