@@ -1051,11 +1051,11 @@ impl EnsembleStatistics {
         } else {
             1.0
         };
-        let segment = crate::simulate::spectral_segment(len, fs);
+        let welch = stats::Welch::new(len, fs, crate::simulate::spectral_segment(len, fs));
         let spectra = |f: fn(&Trace) -> &Vec<f32>| {
             let psds: Vec<stats::Psd> = completed
                 .par_iter()
-                .map(|s| sample_psd(&f(&s.trace)[..len], fs, segment))
+                .map(|s| sample_psd(&f(&s.trace)[..len], &welch))
                 .collect();
             let freq = psds
                 .first()
@@ -1100,9 +1100,9 @@ pub fn shard_range(samples: u64, shard: u64, shards: u64) -> Option<std::ops::Ra
 }
 
 /// The PSD of the first samples of one decimated signal, as every ensemble spectrum is formed.
-fn sample_psd(signal: &[f32], fs: f64, segment: usize) -> stats::Psd {
+fn sample_psd(signal: &[f32], welch: &stats::Welch) -> stats::Psd {
     let x: Vec<f64> = signal.iter().map(|&v| f64::from(v)).collect();
-    stats::welch_psd(&x, fs, segment)
+    welch.psd(&x)
 }
 
 /// An [`Envelope`] built one sample at a time: exact moments (the same bits as
@@ -1248,8 +1248,9 @@ impl EnsembleSketch {
         ]) {
             e.push(&signal[..len]);
         }
+        let welch = stats::Welch::new(len, self.fs, self.segment);
         for (k, signal) in [&t.bit_speed, &t.bit_axial_speed].into_iter().enumerate() {
-            let psd = sample_psd(&signal[..len], self.fs, self.segment);
+            let psd = sample_psd(&signal[..len], &welch);
             if self.spectra[k].moments.is_empty() {
                 self.spectra[k] = EnvelopeSketch::new(psd.power.len(), self.capacity);
                 self.psd_frequency_hz = psd.frequency_hz.clone();

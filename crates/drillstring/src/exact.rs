@@ -358,7 +358,13 @@ impl ExactMoments {
     pub fn push(&mut self, x: f64) {
         self.count += 1;
         self.sum.add(x);
-        self.sum_of_squares.add_product(x, x);
+        if f64::from(x as f32) == x {
+            // An `f32` value (every trace sample is one) has 24 significant bits, so its square
+            // is exact in `f64` and the rounding error `add_product` would add is zero.
+            self.sum_of_squares.add(x * x);
+        } else {
+            self.sum_of_squares.add_product(x, x);
+        }
         self.min = total_min(self.min, x);
         self.max = total_max(self.max, x);
     }

@@ -42,7 +42,9 @@ pub struct Psd {
 
 /// Computes the one-sided density spectrum of fixed-length segments with a periodic Hann window.
 ///
-/// Plans the FFT and sizes every buffer once, so the per-segment work allocates nothing.
+/// Plans the FFT and sizes every buffer once, so the per-segment work allocates nothing; a
+/// clone shares the plan.
+#[derive(Clone)]
 struct SegmentSpectrum {
     fft: Arc<dyn RealToComplex<f64>>,
     window: Vec<f64>,
@@ -130,11 +132,50 @@ fn effective_segment_len(signal_len: usize, segment_len: usize) -> Option<usize>
 /// Reference: P. D. Welch, "The use of fast Fourier transform for the estimation of power
 /// spectra", IEEE Trans. Audio Electroacoust. 15(2), 1967.
 pub fn welch_psd(x: &[f64], sample_rate_hz: f64, segment_len: usize) -> Psd {
-    let Some(n) = effective_segment_len(x.len(), segment_len) else {
-        return Psd::default();
-    };
+    Welch::new(x.len(), sample_rate_hz, segment_len).psd(x)
+}
+
+/// [`welch_psd`] for many signals of one length: the FFT is planned and the window built once
+/// and shared (planning computes the transform's twiddle factors, which for the short signals
+/// of an ensemble costs as much as the transforms), with the same numbers.
+#[derive(Clone)]
+pub struct Welch {
+    sample_rate_hz: f64,
+    segment_len: usize,
+    /// The spectrum of the segments of a signal of the length this was made for (`None` when
+    /// that length gives no spectrum).
+    planned: Option<SegmentSpectrum>,
+}
+
+impl Welch {
+    /// The estimate for signals of `signal_len` samples at `sample_rate_hz` (Hz) in segments
+    /// of `segment_len`, as [`welch_psd`].
+    pub fn new(signal_len: usize, sample_rate_hz: f64, segment_len: usize) -> Welch {
+        Welch {
+            sample_rate_hz,
+            segment_len,
+            planned: effective_segment_len(signal_len, segment_len)
+                .map(|n| SegmentSpectrum::new(n, sample_rate_hz)),
+        }
+    }
+
+    /// [`welch_psd`] of `x`, with the shared plan when `x` has the planned length.
+    pub fn psd(&self, x: &[f64]) -> Psd {
+        let Some(n) = effective_segment_len(x.len(), self.segment_len) else {
+            return Psd::default();
+        };
+        let mut spectrum = match &self.planned {
+            Some(planned) if planned.window.len() == n => planned.clone(),
+            _ => SegmentSpectrum::new(n, self.sample_rate_hz),
+        };
+        welch_with(&mut spectrum, x, self.sample_rate_hz)
+    }
+}
+
+/// Welch's average over the segments of `x` of `spectrum`'s length.
+fn welch_with(spectrum: &mut SegmentSpectrum, x: &[f64], sample_rate_hz: f64) -> Psd {
+    let n = spectrum.window.len();
     let step = n - n / 2;
-    let mut spectrum = SegmentSpectrum::new(n, sample_rate_hz);
     let mut power = vec![0.0; spectrum.bin_count()];
     let mut segments = 0usize;
     for start in (0..=x.len() - n).step_by(step) {
