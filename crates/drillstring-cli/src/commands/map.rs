@@ -160,7 +160,7 @@ pub fn run(args: &MapArgs) -> Result<()> {
 /// missing (`drillstring merge`, which lists the missing ones in summary.json).
 pub fn finish(args: &MapArgs, absent: Absent) -> Result<()> {
     let dir = OutputDir::prepare(&args.out, "map", args.force)?;
-    let Some((grid, result, report)) = execute(args, &dir, absent)? else {
+    let Some((grid, result, report, _)) = execute(args, &dir, absent)? else {
         return Ok(());
     };
     print_summary(&grid, &result, &report, &args.out, args.samples.is_some());
@@ -168,20 +168,23 @@ pub fn finish(args: &MapArgs, absent: Absent) -> Result<()> {
 }
 
 /// Runs (or resumes) the map into `dir` and writes its files without the terminal summary, for
-/// `drillstring run`, which reads the map back from its summary.json. Returns the wall time of
-/// its points, s (the rest is writing).
+/// `drillstring run`, which reads the map back from its summary.json. Returns the computing
+/// time, s: the wall time of its points and of the linear thresholds (the rest is writing).
 pub fn write_map(args: &MapArgs, dir: &OutputDir) -> Result<f64> {
-    execute(args, dir, Absent::Run)
-        .map(|done| done.map_or(0.0, |(_, result, _)| result.wall_time_s))
+    execute(args, dir, Absent::Run).map(|done| {
+        done.map_or(0.0, |(_, result, _, thresholds_s)| {
+            result.wall_time_s + thresholds_s
+        })
+    })
 }
 
 /// Runs (or resumes) the map and writes its files; with `--shard`, runs only the shard's points
-/// and writes the shard (`None`).
+/// and writes the shard (`None`). The last value is the wall time of the linear thresholds, s.
 fn execute(
     args: &MapArgs,
     dir: &OutputDir,
     absent: Absent,
-) -> Result<Option<(Grid, GridRun, MapReport)>> {
+) -> Result<Option<(Grid, GridRun, MapReport, f64)>> {
     let mut table = args.case.table()?;
     args.top_drive
         .apply(&mut crate::input::Overrides::default(), &mut table);
@@ -267,6 +270,7 @@ fn execute(
         deterministic_table(&coords, &result.outcomes)?
     };
     table.write_parquet(&dir.join("map.parquet"))?;
+    let thresholds_started = std::time::Instant::now();
     let threshold = linear_threshold(points.first().map(|p| &p.case), &rad_s);
     let mut compared = Vec::new();
     for kind in &compared_kinds {
@@ -281,6 +285,7 @@ fn execute(
             threshold_kn,
         });
     }
+    let thresholds_s = thresholds_started.elapsed().as_secs_f64();
     let top_drive = points
         .first()
         .map_or("constant-speed", |p| p.case.top_drive.name());
@@ -311,7 +316,7 @@ fn execute(
     report.compared_top_drives = compared;
     dir.claim_contents()?;
     write_json(&dir.join(SUMMARY), &report)?;
-    Ok(Some((grid, result, report)))
+    Ok(Some((grid, result, report, thresholds_s)))
 }
 
 /// The linear Hopf threshold W̄ob_crit (kN) at each top speed (rad/s) of the map, from the
@@ -537,6 +542,7 @@ mod tests {
 
     fn execute_into(a: &MapArgs) -> Result<(Grid, GridRun, MapReport)> {
         execute(a, &OutputDir::prepare(&a.out, "map", false)?, Absent::Run)?
+            .map(|(grid, result, report, _)| (grid, result, report))
             .ok_or_else(|| anyhow::anyhow!("a shard, not a map"))
     }
 
