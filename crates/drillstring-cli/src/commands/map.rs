@@ -69,6 +69,35 @@ pub struct MapArgs {
     pub compare_top_drives: Option<String>,
 }
 
+impl MapArgs {
+    /// A deterministic map of `case` under `law` over the (WOB, Ω) grid, written to `out`, with
+    /// every other flag at its default (progress bars unless `quiet`).
+    pub fn deterministic(
+        case: CaseArgs,
+        law: LawArg,
+        (wob, rpm): (&str, &str),
+        quiet: bool,
+        out: PathBuf,
+    ) -> MapArgs {
+        MapArgs {
+            case,
+            law,
+            wob: wob.into(),
+            rpm: rpm.into(),
+            samples: None,
+            process: None,
+            seed: None,
+            top_drive: Default::default(),
+            quiet,
+            out,
+            force: false,
+            shard: None,
+            shard_samples: false,
+            compare_top_drives: None,
+        }
+    }
+}
+
 /// Examples shown by `--help`.
 pub const EXAMPLES: &str = "Examples:
   drillstring map --wob 60:120:13 --rpm 60:140:9 --out map
@@ -522,22 +551,13 @@ mod tests {
     use crate::test_support::temp_dir;
 
     fn args(config: Option<PathBuf>, wob: &str, rpm: &str, out: &Path) -> MapArgs {
-        MapArgs {
-            case: CaseArgs { case: None, config },
-            law: LawArg::default(),
-            wob: wob.into(),
-            rpm: rpm.into(),
-            samples: None,
-            process: None,
-            seed: None,
-            top_drive: Default::default(),
-            quiet: true,
-            out: out.to_path_buf(),
-            force: false,
-            shard: None,
-            shard_samples: false,
-            compare_top_drives: None,
-        }
+        MapArgs::deterministic(
+            CaseArgs { case: None, config },
+            LawArg::default(),
+            (wob, rpm),
+            true,
+            out.to_path_buf(),
+        )
     }
 
     fn execute_into(a: &MapArgs) -> Result<(Grid, GridRun, MapReport)> {

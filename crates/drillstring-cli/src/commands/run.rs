@@ -170,33 +170,6 @@ fn kn(wob_kn: f64) -> String {
     format!("{wob_kn}kN")
 }
 
-/// The deterministic map of the run's case under `law` over the (WOB, Ω) grid, written to
-/// `out`, with progress bars unless `quiet`.
-fn deterministic_map(
-    args: &RunArgs,
-    law: LawArg,
-    (wob, rpm): (&str, &str),
-    quiet: bool,
-    out: PathBuf,
-) -> MapArgs {
-    MapArgs {
-        case: args.case.clone(),
-        law,
-        wob: wob.into(),
-        rpm: rpm.into(),
-        samples: None,
-        process: None,
-        seed: None,
-        top_drive: Default::default(),
-        quiet,
-        out,
-        force: false,
-        shard: None,
-        shard_samples: false,
-        compare_top_drives: None,
-    }
-}
-
 /// The number of steps of a plan: modes, the deterministic runs, the map, the linear
 /// stability, the top-drive comparison, the RGD law's study and its map, the ensembles and
 /// the report.
@@ -340,8 +313,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
         map::write_map(
             &MapArgs {
                 compare_top_drives: Some(MAP_COMPARED_TOP_DRIVES.into()),
-                ..deterministic_map(
-                    args,
+                ..MapArgs::deterministic(
+                    args.case.clone(),
                     LawArg::default(),
                     plan.map,
                     bars_off,
@@ -529,7 +502,13 @@ pub fn run(args: &RunArgs) -> Result<()> {
             law: Some("rgd".into()),
         };
         map::write_map(
-            &deterministic_map(args, law, plan.rgd_map, bars_off, out_path.join("rgd-map")),
+            &MapArgs::deterministic(
+                args.case.clone(),
+                law,
+                plan.rgd_map,
+                bars_off,
+                out_path.join("rgd-map"),
+            ),
             &out.sub("rgd-map", "map")?,
         )
         .map(|compute| ((), compute))

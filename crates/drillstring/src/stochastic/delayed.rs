@@ -25,7 +25,7 @@
 //! with memory, one sample at a time, with the drift read through the history in the same way.
 
 use super::exponential::{
-    ExponentialCoefficients, MotorHold, cutting_factor, motor_excess, project,
+    ExponentialCoefficients, MotorHold, cutting_factor, dot, motor_excess, project,
 };
 use super::{
     ExplicitScheme, LaneObservation, Lockstep, MAX_BIT_SPEED, StepFailure, StochasticDrillString,
@@ -485,11 +485,6 @@ fn solve_load<L: BitRockLaw + ?Sized>(
     }
     let finite = load.axial_force.is_finite() && load.torque.is_finite();
     (converged && finite).then_some(load)
-}
-
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// The SDE of [`StochasticDrillString`] with the drift read through the bit's past.

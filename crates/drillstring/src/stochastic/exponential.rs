@@ -346,8 +346,9 @@ impl ExponentialCoefficients {
     }
 }
 
+/// a · b.
 #[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(super) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
