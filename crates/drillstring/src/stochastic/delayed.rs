@@ -89,6 +89,8 @@ where
     histories: [BitHistory; W],
     /// Lanes still running.
     alive: [bool; W],
+    /// The free response's forcing over the current step, per state entry (scratch).
+    forcing: Vec<f64>,
     top: TopReadout,
 }
 
@@ -143,6 +145,7 @@ where
             load,
             histories: std::array::from_fn(|_| history.clone()),
             alive: [true; W],
+            forcing: vec![0.0; model.len()],
             top: TopReadout::new(model),
         }
     }
@@ -183,22 +186,12 @@ where
         let cutting = cutting_factor(sys, self.h).to_lanes();
 
         // Free response (no bit load) with the exact top-boundary forcing.
-        for b in &c.blocks {
-            let k = b.offset;
-            if b.size == 2 {
-                let (x0, x1) = (self.xi[k], self.xi[k + 1]);
-                self.xi[k] =
-                    x0 * b.phi[0][0] + x1 * b.phi[0][1] + (b.constant[0] + b.slope[0] * t0);
-                self.xi[k + 1] =
-                    x0 * b.phi[1][0] + x1 * b.phi[1][1] + (b.constant[1] + b.slope[1] * t0);
-            } else {
-                self.xi[k] = self.xi[k] * b.phi[0][0] + (b.constant[0] + b.slope[0] * t0);
-            }
-        }
+        c.free.forcing_at(t0, &mut self.forcing);
+        c.free.advance(&mut self.xi, &self.forcing);
         let free = [
-            project(&model.bit_axial_speed, &self.xi).to_lanes().0,
-            project(&model.bit_speed, &self.xi).to_lanes().0,
-            project(&model.bit_angle, &self.xi).to_lanes().0,
+            c.reads[0].project(&self.xi).to_lanes().0,
+            c.reads[1].project(&self.xi).to_lanes().0,
+            c.reads[2].project(&self.xi).to_lanes().0,
             project(&model.bit_axial_position, &self.xi).to_lanes().0,
         ];
         let gain = [c.g[0], c.g[1], c.g[2], self.position_gain];

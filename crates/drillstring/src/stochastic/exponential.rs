@@ -32,67 +32,49 @@ use crate::process::{LaneProcess, Process, transition_factors};
 use crate::reduced::{Block, ReducedModel};
 use nalgebra::DMatrix;
 
-/// The exact transition of one block over a step Δ, state entries `k..k + size`.
+/// The exact free response of the reduced model over a step Δ from t₀: every block's
+/// ξ ← Φ ξ + (constant + slope·t₀), the response to the affine top-boundary forcing, with the
+/// blocks sorted by size so that each kind is one loop without branches (the blocks are
+/// independent, so their order does not change a bit).
 #[derive(Debug, Clone)]
-pub(super) struct BlockTransition {
-    /// First state entry.
-    pub(super) offset: usize,
-    /// 1 or 2 entries.
-    pub(super) size: usize,
-    /// Φ(Δ) = exp(AΔ), row-major (1×1 blocks use [0][0]).
-    pub(super) phi: [[f64; 2]; 2],
-    /// Response to the affine forcing over a step from t₀: `constant + slope·t₀`.
-    pub(super) constant: [f64; 2],
+pub(super) struct FreeResponse {
+    /// The 2×2 blocks: first state entry and Φ(Δ) = exp(AΔ), row-major.
+    pairs: Vec<(usize, [[f64; 2]; 2])>,
+    /// The 1×1 blocks: state entry and Φ(Δ).
+    singles: Vec<(usize, f64)>,
+    /// Response of each state entry to the forcing over a step from t₀: `constant + slope·t₀`.
+    constant: Vec<f64>,
     /// See `constant`.
-    pub(super) slope: [f64; 2],
-    /// What the block's states add to the bit's axial speed, angular speed and angle.
-    pub(super) reads: [BlockRead; 3],
+    slope: Vec<f64>,
 }
 
-/// One block's share of a readout row, without the entries that are exactly zero: a
-/// coordinate of the reduced model reads one field of the bit (a modal displacement its
-/// angle, a modal velocity its speeds), and every product left out is one the sum cannot
-/// feel, so the readout keeps the bits of the dense sum (see [`SparseVector`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) enum BlockRead {
-    /// Neither state is read.
-    Neither,
-    /// Only the first state is read, with this weight.
-    First(f64),
-    /// Only the second state.
-    Second(f64),
-    /// Both states.
-    Both(f64, f64),
-}
-
-impl BlockRead {
-    /// The share of `row` on the states `k..k + size`.
-    fn new(row: &[f64], k: usize, size: usize) -> BlockRead {
-        let second = if size == 2 { row[k + 1] } else { 0.0 };
-        match (row[k] != 0.0, second != 0.0) {
-            (false, false) => BlockRead::Neither,
-            (true, false) => BlockRead::First(row[k]),
-            (false, true) => BlockRead::Second(second),
-            (true, true) => BlockRead::Both(row[k], second),
-        }
-    }
-
-    /// Adds the share read off the block's new states (e₀, e₁) to `sum`, grouped as the dense
-    /// sum `sum += e₀ r₀ + e₁ r₁` is.
+impl FreeResponse {
+    /// The forcing term of every state entry over a step from `t0`, into `forcing`.
     #[inline(always)]
-    fn accumulate<const W: usize, V: Vector<W>>(self, sum: &mut V, e0: V, e1: V) {
-        match self {
-            BlockRead::Neither => {}
-            BlockRead::First(r) => *sum += e0 * r,
-            BlockRead::Second(r) => *sum += e1 * r,
-            BlockRead::Both(r0, r1) => *sum += e0 * r0 + e1 * r1,
+    pub(super) fn forcing_at(&self, t0: f64, forcing: &mut [f64]) {
+        for ((f, &c), &s) in forcing.iter_mut().zip(&self.constant).zip(&self.slope) {
+            *f = c + s * t0;
+        }
+    }
+
+    /// ξ ← Φ ξ + forcing, with `forcing` from [`FreeResponse::forcing_at`].
+    #[inline(always)]
+    pub(super) fn advance<const W: usize, V: Vector<W>>(&self, xi: &mut [V], forcing: &[f64]) {
+        for &(k, phi) in &self.pairs {
+            let (x0, x1) = (xi[k], xi[k + 1]);
+            xi[k] = x0 * phi[0][0] + x1 * phi[0][1] + forcing[k];
+            xi[k + 1] = x0 * phi[1][0] + x1 * phi[1][1] + forcing[k + 1];
+        }
+        for &(k, phi) in &self.singles {
+            xi[k] = xi[k] * phi + forcing[k];
         }
     }
 }
 
-/// A vector of the reduced model with its exact zeros left out. The modal coordinates of an
-/// axial mode take no torque and those of a torsional mode no force, so about half of each
-/// input and readout vector is zero, and the kernels skip those products. A sum over the
+/// A vector of the reduced model with its zeros left out. The modal coordinates of an axial
+/// mode take no torque and read no bit rotation, those of a torsional mode take no force and
+/// read no axial speed (once the eigen-solve's round-off is dropped, [`ROUND_OFF`]), so about
+/// half of each input and readout vector is zero, and the kernels skip those products. A sum over the
 /// entries in index order keeps the bits of the dense sum: a product with a zero is a signed
 /// zero, and adding one to a partial sum that started at +0 never changes it.
 #[derive(Debug, Clone, PartialEq)]
@@ -136,8 +118,8 @@ impl SparseVector {
 
 /// The response of the state to the bit load (f, t) held over a step, applied as
 /// ξ −= f h_f + t h_t, split by which of the two an entry takes so that the update skips
-/// the exact zeros (the entries of an axial mode take no torque, of a torsional mode no
-/// force) and keeps the bits of the dense update.
+/// the zeros (the entries of an axial mode take no torque, of a torsional mode no force, see
+/// [`SparseVector`]) and keeps the bits of the dense update.
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct LoadHold {
     /// Entries taking the force only: (index, h_f).
@@ -200,7 +182,10 @@ impl LoadHold {
 /// The exact transition of the whole model over one step Δ.
 #[derive(Debug, Clone)]
 pub(super) struct ExponentialCoefficients {
-    pub(super) blocks: Vec<BlockTransition>,
+    /// The free response of the state over the step.
+    pub(super) free: FreeResponse,
+    /// The bit's axial speed, angular speed and angle read off the state.
+    pub(super) reads: [SparseVector; 3],
     /// Response of the state to the bit load held over the step.
     pub(super) hold: LoadHold,
     /// Sensitivity of the end-of-step bit motion (u̇, w, θ) to the held bit load (f, t).
@@ -241,75 +226,14 @@ impl ExponentialCoefficients {
         process: &P,
         dt: f64,
     ) -> ExponentialCoefficients {
-        let n = model.len();
-        let mut blocks = Vec::with_capacity(model.blocks.len());
-        let mut hold_force = vec![0.0; n];
-        let mut hold_torque = vec![0.0; n];
-        let mut hold_motor = vec![0.0; n];
-        let zero = vec![0.0; n];
-        let motor_input = model.motor_limit.as_ref().map_or(&zero, |m| &m.input);
-        let mut k = 0;
-        for block in &model.blocks {
-            let size = block.size();
-            // z = [ξ, p, r] with ξ' = Aξ + p, p' = r, r' = 0 over the step: exp of
-            // [[AΔ, IΔ, 0], [0, 0, IΔ], [0, 0, 0]] holds Φ(Δ), Γ₀ = ∫₀^Δ Φ(Δ−s) ds (input held)
-            // and Γ₁ = ∫₀^Δ Φ(Δ−s) s ds (input growing like s).
-            let mut m = DMatrix::zeros(3 * size, 3 * size);
-            for i in 0..size {
-                for j in 0..size {
-                    m[(i, j)] = match block {
-                        Block::Pair(a) => a[i][j] * dt,
-                        Block::Single(a) => a * dt,
-                    };
-                }
-                m[(i, size + i)] = dt;
-                m[(size + i, 2 * size + i)] = dt;
-            }
-            let e = m.exp();
-            let at = |r: usize, c: usize| e[(r, c)];
-            let mut phi = [[0.0; 2]; 2];
-            let mut gamma0 = [[0.0; 2]; 2];
-            let mut gamma1 = [[0.0; 2]; 2];
-            for i in 0..size {
-                for j in 0..size {
-                    phi[i][j] = at(i, j);
-                    gamma0[i][j] = at(i, size + j);
-                    gamma1[i][j] = at(i, 2 * size + j);
-                }
-            }
-            let apply = |g: &[[f64; 2]; 2], v: &[f64]| -> [f64; 2] {
-                let mut out = [0.0; 2];
-                for i in 0..size {
-                    out[i] = (0..size).map(|j| g[i][j] * v[k + j]).sum();
-                }
-                out
-            };
-            // g₀ + g₁ (t₀ + s): Γ₀ (g₀ + g₁ t₀) + Γ₁ g₁.
-            let (g0, g1, ramp) = (
-                apply(&gamma0, &model.forcing),
-                apply(&gamma0, &model.forcing_rate),
-                apply(&gamma1, &model.forcing_rate),
-            );
-            let (hf, ht, hm) = (
-                apply(&gamma0, &model.bit_force),
-                apply(&gamma0, &model.bit_torque),
-                apply(&gamma0, motor_input),
-            );
-            hold_force[k..k + size].copy_from_slice(&hf[..size]);
-            hold_torque[k..k + size].copy_from_slice(&ht[..size]);
-            hold_motor[k..k + size].copy_from_slice(&hm[..size]);
-            blocks.push(BlockTransition {
-                offset: k,
-                size,
-                phi,
-                constant: [g0[0] + ramp[0], g0[1] + ramp[1]],
-                slope: g1,
-                reads: [&model.bit_axial_speed, &model.bit_speed, &model.bit_angle]
-                    .map(|row| BlockRead::new(row, k, size)),
-            });
-            k += size;
-        }
-        let rows = [&model.bit_axial_speed, &model.bit_speed, &model.bit_angle];
+        let (free, [hold_force, hold_torque, hold_motor]) = exact_blocks(model, dt);
+        let rows = [&model.bit_axial_speed, &model.bit_speed, &model.bit_angle]
+            .map(|row| without_round_off(row));
+        let rows = [&rows[0], &rows[1], &rows[2]];
+        let (hold_force, hold_torque) = (
+            without_round_off(&hold_force),
+            without_round_off(&hold_torque),
+        );
         let mut g = [[0.0; 2]; 3];
         for (o, row) in rows.iter().enumerate() {
             g[o] = [dot(row, &hold_force), dot(row, &hold_torque)];
@@ -331,7 +255,8 @@ impl ExponentialCoefficients {
             }
         });
         ExponentialCoefficients {
-            blocks,
+            free,
+            reads: rows.map(|row| SparseVector::new(row)),
             hold: LoadHold::new(&hold_force, &hold_torque),
             g,
             process_transition: {
@@ -344,6 +269,111 @@ impl ExponentialCoefficients {
             motor,
         }
     }
+}
+
+/// The exact free response of `model` over steps of `dt` seconds, and the response of the
+/// state to a unit bit force, bit torque and motor excess held over the step (as computed,
+/// round-off included).
+fn exact_blocks(model: &ReducedModel, dt: f64) -> (FreeResponse, [Vec<f64>; 3]) {
+    let n = model.len();
+    let mut free = FreeResponse {
+        pairs: Vec::new(),
+        singles: Vec::new(),
+        constant: vec![0.0; n],
+        slope: vec![0.0; n],
+    };
+    let mut hold_force = vec![0.0; n];
+    let mut hold_torque = vec![0.0; n];
+    let mut hold_motor = vec![0.0; n];
+    let zero = vec![0.0; n];
+    let motor_input = model.motor_limit.as_ref().map_or(&zero, |m| &m.input);
+    let mut k = 0;
+    for block in &model.blocks {
+        let size = block.size();
+        // z = [ξ, p, r] with ξ' = Aξ + p, p' = r, r' = 0 over the step: exp of
+        // [[AΔ, IΔ, 0], [0, 0, IΔ], [0, 0, 0]] holds Φ(Δ), Γ₀ = ∫₀^Δ Φ(Δ−s) ds (input held)
+        // and Γ₁ = ∫₀^Δ Φ(Δ−s) s ds (input growing like s).
+        let mut m = DMatrix::zeros(3 * size, 3 * size);
+        for i in 0..size {
+            for j in 0..size {
+                m[(i, j)] = match block {
+                    Block::Pair(a) => a[i][j] * dt,
+                    Block::Single(a) => a * dt,
+                };
+            }
+            m[(i, size + i)] = dt;
+            m[(size + i, 2 * size + i)] = dt;
+        }
+        let e = m.exp();
+        let at = |r: usize, c: usize| e[(r, c)];
+        let mut phi = [[0.0; 2]; 2];
+        let mut gamma0 = [[0.0; 2]; 2];
+        let mut gamma1 = [[0.0; 2]; 2];
+        for i in 0..size {
+            for j in 0..size {
+                phi[i][j] = at(i, j);
+                gamma0[i][j] = at(i, size + j);
+                gamma1[i][j] = at(i, 2 * size + j);
+            }
+        }
+        let apply = |g: &[[f64; 2]; 2], v: &[f64]| -> [f64; 2] {
+            let mut out = [0.0; 2];
+            for i in 0..size {
+                out[i] = (0..size).map(|j| g[i][j] * v[k + j]).sum();
+            }
+            out
+        };
+        // g₀ + g₁ (t₀ + s): Γ₀ (g₀ + g₁ t₀) + Γ₁ g₁.
+        let (g0, g1, ramp) = (
+            apply(&gamma0, &model.forcing),
+            apply(&gamma0, &model.forcing_rate),
+            apply(&gamma1, &model.forcing_rate),
+        );
+        let (hf, ht, hm) = (
+            apply(&gamma0, &model.bit_force),
+            apply(&gamma0, &model.bit_torque),
+            apply(&gamma0, motor_input),
+        );
+        hold_force[k..k + size].copy_from_slice(&hf[..size]);
+        hold_torque[k..k + size].copy_from_slice(&ht[..size]);
+        hold_motor[k..k + size].copy_from_slice(&hm[..size]);
+        for i in 0..size {
+            free.constant[k + i] = g0[i] + ramp[i];
+            free.slope[k + i] = g1[i];
+        }
+        match size {
+            2 => free.pairs.push((k, phi)),
+            _ => free.singles.push((k, phi[0][0])),
+        }
+        k += size;
+    }
+    (free, [hold_force, hold_torque, hold_motor])
+}
+
+/// Entries of a readout or hold vector at most this fraction of its largest are round-off.
+///
+/// The linear part of the string has no axial–torsional coupling (the two fields meet only at
+/// the bit), but the joint eigen-solve of the reduced model mixes axial and torsional modes of
+/// nearly equal frequency at round-off: on the default case a torsional mode's coordinates
+/// read the bit's axial speed, and take the bit force, with weights ≈ 1.5·10⁻¹⁴ of the
+/// largest (64 ε), where the smallest weight of physical origin is 7·10⁻⁵ of it. The kernels
+/// hold those entries at exactly zero, which makes the fields' readouts and holds disjoint and
+/// lets them skip a fifth of their products; the change to a sample's S_ss is below 10⁻⁹
+/// percentage points (a test checks the gap on the default case and with each top drive).
+const ROUND_OFF: f64 = 1e-12;
+
+/// `v` with the entries at round-off ([`ROUND_OFF`]) set to zero.
+fn without_round_off(v: &[f64]) -> Vec<f64> {
+    let largest = v.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    v.iter()
+        .map(|&x| {
+            if x.abs() <= ROUND_OFF * largest {
+                0.0
+            } else {
+                x
+            }
+        })
+        .collect()
 }
 
 /// a · b.
@@ -368,6 +398,8 @@ struct LaneState<const W: usize, V: Vector<W>> {
     load: BitLoad<V>,
     /// Lanes still running.
     alive: V::Mask,
+    /// The free response's forcing over the current step, per state entry (scratch).
+    forcing: Vec<f64>,
 }
 
 /// W samples under the exponential-implicit scheme.
@@ -402,6 +434,7 @@ where
         process_value: Lanes<W>,
     ) -> ExponentialLanes<'a, W, V, L, P> {
         let coefficients = ExponentialCoefficients::new(sys.model, sys.process, dt);
+        let xi_len = sys.states();
         let xi: Vec<V> = start[..sys.states()].iter().map(|&v| V::splat(v)).collect();
         let process_value = V::from_lanes(process_value);
         let motion = BitMotion {
@@ -424,6 +457,7 @@ where
                 motion,
                 load,
                 alive: V::Mask::splat(true),
+                forcing: vec![0.0; xi_len],
             },
         }
     }
@@ -532,25 +566,13 @@ where
         let cutting = cutting_factor(sys, state.h);
 
         // Free response (no bit load) with the exact top-boundary forcing.
-        let mut free = [V::splat(0.0); 3];
-        for b in &c.blocks {
-            let k = b.offset;
-            let (e0, e1) = if b.size == 2 {
-                let (x0, x1) = (state.xi[k], state.xi[k + 1]);
-                let e0 = x0 * b.phi[0][0] + x1 * b.phi[0][1] + (b.constant[0] + b.slope[0] * t0);
-                let e1 = x0 * b.phi[1][0] + x1 * b.phi[1][1] + (b.constant[1] + b.slope[1] * t0);
-                state.xi[k] = e0;
-                state.xi[k + 1] = e1;
-                (e0, e1)
-            } else {
-                let e0 = state.xi[k] * b.phi[0][0] + (b.constant[0] + b.slope[0] * t0);
-                state.xi[k] = e0;
-                (e0, e0)
-            };
-            for (read, sum) in b.reads.iter().zip(&mut free) {
-                read.accumulate(sum, e0, e1);
-            }
-        }
+        c.free.forcing_at(t0, &mut state.forcing);
+        c.free.advance(&mut state.xi, &state.forcing);
+        let free = [
+            c.reads[0].project(&state.xi),
+            c.reads[1].project(&state.xi),
+            c.reads[2].project(&state.xi),
+        ];
 
         // The end-of-step demand without the held terms.
         let demand_free =
@@ -800,6 +822,57 @@ fn solve3<const W: usize, V: Vector<W>>(a: &[[V; 3]; 3], b: &[V; 3]) -> ([V; 3],
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The largest entry of `v` at or below `ROUND_OFF` of its largest and the smallest above
+    /// it, both relative to the largest.
+    fn gap(v: &[f64]) -> (f64, f64) {
+        let largest = v.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+        let ratios = v.iter().map(|x| x.abs() / largest).filter(|&r| r > 0.0);
+        ratios.fold((0.0_f64, 1.0_f64), |(dropped, kept), r| {
+            if r <= ROUND_OFF {
+                (dropped.max(r), kept)
+            } else {
+                (dropped, kept.min(r))
+            }
+        })
+    }
+
+    #[test]
+    fn the_entries_dropped_as_round_off_are_orders_of_magnitude_below_every_physical_one() {
+        for toml in [
+            "",
+            "[top_drive]\nkind = \"soft-torque\"",
+            "[top_drive]\nkind = \"pi\"\ntorque_limit = \"6 kN m\"",
+            "[top_drive]\nkind = \"z-torque\"",
+        ] {
+            let case = crate::config::Case::from_toml(toml).expect("case");
+            let mc = crate::ensemble::MonteCarlo::new(&case, &case.stochastic.process)
+                .expect("ensemble");
+            let reduced = &mc.model;
+            let (_, [force, torque, _]) = exact_blocks(reduced, 5e-4);
+            let rows = [
+                &reduced.bit_axial_speed,
+                &reduced.bit_speed,
+                &reduced.bit_angle,
+            ];
+            let names = ["axial speed", "speed", "angle", "force hold", "torque hold"];
+            let mut any_dropped = false;
+            for (v, name) in rows.into_iter().chain([&force, &torque]).zip(names) {
+                // Round-off of the eigen-solve is 64 ε ≈ 1.5·10⁻¹⁴ of the largest entry; the
+                // smallest physical entry is 1.3·10⁻⁶ of it (the soft-torque drive's speed row).
+                let (dropped, kept) = gap(v);
+                assert!(
+                    dropped < ROUND_OFF / 10.0,
+                    "{toml:?} {name}: dropped {dropped:e}"
+                );
+                assert!(kept > ROUND_OFF * 1e5, "{toml:?} {name}: kept {kept:e}");
+                any_dropped |= dropped > 0.0;
+            }
+            // The prescribed top's joint solve mixes near-degenerate modes; the top drives'
+            // models come out decoupled.
+            assert_eq!(any_dropped, toml.is_empty(), "{toml:?}");
+        }
+    }
 
     #[test]
     fn the_angle_free_newton_solve_is_the_full_solve_when_the_angle_column_is_a_unit_vector() {
