@@ -60,7 +60,8 @@ impl FreeResponse {
     /// ξ ← Φ ξ + forcing, with `forcing` from [`FreeResponse::forcing_at`].
     #[inline(always)]
     pub(super) fn advance<const W: usize, V: Vector<W>>(&self, xi: &mut [V], forcing: &[f64]) {
-        for &(k, phi) in &self.pairs {
+        for (k, phi) in &self.pairs {
+            let k = *k;
             let (x0, x1) = (xi[k], xi[k + 1]);
             xi[k] = x0 * phi[0][0] + x1 * phi[0][1] + forcing[k];
             xi[k + 1] = x0 * phi[1][0] + x1 * phi[1][1] + forcing[k + 1];
