@@ -454,7 +454,10 @@ fn horner_scalar<const N: usize>(x: f64, coefficients: &[f64; N]) -> f64 {
 
 /// [`horner_scalar`] on every lane.
 #[inline(always)]
-fn horner<const W: usize, V: Vector<W>, const N: usize>(x: V, coefficients: &[f64; N]) -> V {
+pub(crate) fn horner<const W: usize, V: Vector<W>, const N: usize>(
+    x: V,
+    coefficients: &[f64; N],
+) -> V {
     // An index loop, not an iterator fold: it must inline into the instruction-set kernels,
     // whose size defeats the inliner's heuristics for anything not `inline(always)`.
     let mut acc = V::splat(0.0);

@@ -9,7 +9,7 @@
 //!
 //! Units: time in s, bit speed w in rad/s, H and h dimensionless, a₄ₘ in N rad.
 
-use crate::lanes::{Lanes, Vector};
+use crate::lanes::{LaneMask, Lanes, Vector, horner};
 use crate::rng::NoiseStream;
 
 /// Mean cutting coefficient a₄ₘ of the Tucker–Wang law used in §4.3 (N rad).
@@ -308,13 +308,55 @@ pub fn cutting_coefficient(a4m: f64, h: f64, h_value: f64) -> f64 {
 /// The variance factor (1 − e^{−x})/x is continuous at x = 2κ dt = 0 (a bit at rest freezes the
 /// coupled process), and both factors use the machine-independent functions of
 /// [`crate::lanes`], so an ensemble's numbers do not depend on the platform's math library.
+///
+/// Where |κ dt| < 2⁻⁷ (every step of an ensemble: κ dt ≈ 10⁻³) both factors are short series:
+/// e^{−y} to y⁶ and √((1 − e^{−x})/x) (its own series, x = 2y) to x⁶ times √dt, whose
+/// truncations are below 4·10⁻¹⁹; this spares the range reduction of the exponential and the
+/// square root. A lane's factors depend on its own rate only.
 #[inline(always)]
 pub fn transition_factors<const W: usize, V: Vector<W>>(rate: V, dt: f64) -> (V, V) {
     let y = rate * dt;
+    let short = (
+        horner(-y, &DECAY_SERIES),
+        horner(y * 2.0, &SPREAD_SERIES) * dt.sqrt(),
+    );
+    let small = y.abs().lt(V::splat(SHORT_SERIES_BELOW));
+    if small.all() {
+        return short;
+    }
     let decay = (-y).exp();
     let spread = ((y * 2.0).one_minus_exp_neg_over() * dt).sqrt();
-    (decay, spread)
+    (
+        V::select(small, short.0, decay),
+        V::select(small, short.1, spread),
+    )
 }
+
+/// |κ dt| below which [`transition_factors`] sums its short series.
+const SHORT_SERIES_BELOW: f64 = 1.0 / 128.0;
+
+/// e^{−y} = Σ (−y)ᵏ/k!, k = 0..6.
+const DECAY_SERIES: [f64; 7] = [
+    1.0,
+    1.0,
+    1.0 / 2.0,
+    1.0 / 6.0,
+    1.0 / 24.0,
+    1.0 / 120.0,
+    1.0 / 720.0,
+];
+
+/// √((1 − e⁻ˣ)/x) = 1 − x/4 + 5x²/96 − x³/128 + 79x⁴/92160 − 3x⁵/40960 + 71x⁶/12386304 − …,
+/// the square root of Σ (−x)ᵏ/(k + 1)! as a power series (g² = f term by term).
+const SPREAD_SERIES: [f64; 7] = [
+    1.0,
+    -1.0 / 4.0,
+    5.0 / 96.0,
+    -1.0 / 128.0,
+    79.0 / 92160.0,
+    -3.0 / 40960.0,
+    71.0 / 12_386_304.0,
+];
 
 /// Pre-simulates H from H = 0 for `duration` seconds at the constant bit speed `bit_speed`
 /// (rad/s), so that the stochastic run starts from a (nearly) stationary H (§4.3.2 uses 15 s at
@@ -475,6 +517,40 @@ mod tests {
             (var - target).abs() < 4.0 * target * (2.0 / PATHS as f64).sqrt(),
             "{var}"
         );
+    }
+
+    #[test]
+    fn the_short_series_of_the_transition_agree_with_the_exponential_to_an_ulp() {
+        let dt = 5e-4;
+        for i in 0..=4096 {
+            // κ dt over (−2⁻⁷, 2⁻⁷), both signs, ending just inside the bound.
+            let y = (f64::from(i) / 4096.0 * 2.0 - 1.0) * (SHORT_SERIES_BELOW * (1.0 - 1e-12));
+            let rate = y / dt;
+            let (decay, spread) = transition_factors(Lanes::<1>::from(rate), dt);
+            let exact_decay = (-rate * dt).exp();
+            let x = 2.0 * rate * dt;
+            let exact_spread = if x == 0.0 {
+                dt.sqrt()
+            } else {
+                (-(-x).exp_m1() / x * dt).sqrt()
+            };
+            for (got, want) in [(decay.get(), exact_decay), (spread.get(), exact_spread)] {
+                assert!(
+                    (got - want).abs() <= 2.0 * f64::EPSILON * want,
+                    "y = {y:e}: {got:e} against {want:e}"
+                );
+            }
+        }
+        // Lanes on either side of the bound take their own branch, as they would alone.
+        let rates = Lanes([1e-3 / dt, 0.5 / dt, 2e-3 / dt, 3.0 / dt]);
+        let (decay, spread) = transition_factors(rates, dt);
+        for l in 0..4 {
+            let (d, s) = transition_factors(Lanes::<1>::from(rates.0[l]), dt);
+            assert_eq!(
+                (decay.0[l].to_bits(), spread.0[l].to_bits()),
+                (d.get().to_bits(), s.get().to_bits())
+            );
+        }
     }
 
     #[test]
