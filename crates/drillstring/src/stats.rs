@@ -267,11 +267,23 @@ pub fn quantile_select(values: &mut [f64], p: f64) -> f64 {
     let h = (values.len() - 1) as f64 * p;
     let lo = h.floor() as usize;
     let frac = h - lo as f64;
-    let (_, &mut low, upper) = values.select_nth_unstable_by(lo, f64::total_cmp);
-    match upper.iter().copied().min_by(f64::total_cmp) {
-        Some(hi) if frac > 0.0 => low + frac * (hi - low),
-        _ => low,
+    if frac == 0.0 {
+        return *values.select_nth_unstable_by(lo, f64::total_cmp).1;
     }
+    // Order statistics lo and lo + 1 (frac > 0 puts lo + 1 in range): select the one whose far
+    // side is the shorter and take the other as the extreme of that side.
+    let (low, high) = if lo < values.len() - lo - 1 {
+        let (lower, &mut high, _) = values.select_nth_unstable_by(lo + 1, f64::total_cmp);
+        (lower.iter().copied().max_by(f64::total_cmp), high)
+    } else {
+        let (_, &mut low, upper) = values.select_nth_unstable_by(lo, f64::total_cmp);
+        (
+            Some(low),
+            upper.iter().copied().min_by(f64::total_cmp).unwrap_or(low),
+        )
+    };
+    let low = low.unwrap_or(high);
+    low + frac * (high - low)
 }
 
 fn sorted_copy(values: &[f64]) -> Vec<f64> {
@@ -772,17 +784,30 @@ mod tests {
 
     #[test]
     fn quantile_by_selection_equals_quantile_of_the_sorted_values() {
-        let values: Vec<f64> = (0..1001)
+        let all: Vec<f64> = (0..1001)
             .map(|k| ((k * 7919) % 1009) as f64 * 0.37 - 50.0)
             .collect();
-        let sorted = sorted_copy(&values);
-        for &p in &[0.0, 0.025, 0.25, 0.5, 0.75, 0.975, 1.0, 0.3333] {
-            let mut scratch = values.clone();
-            assert_eq!(
-                quantile_select(&mut scratch, p),
-                quantile_sorted(&sorted, p),
-                "p = {p}"
-            );
+        // With ties, and sizes where h = (n − 1)p falls between order statistics on either
+        // side of the median.
+        let tied: Vec<f64> = all.iter().map(|v| (v / 10.0).round()).collect();
+        for values in [
+            &all[..],
+            &all[..1000],
+            &all[..3],
+            &all[..2],
+            &all[..1],
+            &tied[..],
+        ] {
+            let sorted = sorted_copy(values);
+            for &p in &[0.0, 0.025, 0.25, 0.5, 0.75, 0.975, 1.0, 0.3333, 0.9999] {
+                let mut scratch = values.to_vec();
+                assert_eq!(
+                    quantile_select(&mut scratch, p).to_bits(),
+                    quantile_sorted(&sorted, p).to_bits(),
+                    "n = {}, p = {p}",
+                    values.len()
+                );
+            }
         }
         assert!(quantile_select(&mut [], 0.5).is_nan());
         assert!(quantile_select(&mut [1.0], 1.5).is_nan());
