@@ -484,7 +484,7 @@ const ATANH_SERIES: [f64; 10] = [
 ];
 
 /// eʳ = Σ rᵏ/k!, k = 0..13.
-const EXP_SERIES: [f64; 14] = [
+pub(crate) const EXP_SERIES: [f64; 14] = [
     1.0,
     1.0,
     1.0 / 2.0,

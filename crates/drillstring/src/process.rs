@@ -9,7 +9,7 @@
 //!
 //! Units: time in s, bit speed w in rad/s, H and h dimensionless, a₄ₘ in N rad.
 
-use crate::lanes::{LaneMask, Lanes, Vector, horner};
+use crate::lanes::{EXP_SERIES, LaneMask, Lanes, Vector, horner};
 use crate::rng::NoiseStream;
 
 /// Mean cutting coefficient a₄ₘ of the Tucker–Wang law used in §4.3 (N rad).
@@ -335,16 +335,16 @@ pub fn transition_factors<const W: usize, V: Vector<W>>(rate: V, dt: f64) -> (V,
 /// |κ dt| below which [`transition_factors`] sums its short series.
 const SHORT_SERIES_BELOW: f64 = 1.0 / 128.0;
 
-/// e^{−y} = Σ (−y)ᵏ/k!, k = 0..6.
-const DECAY_SERIES: [f64; 7] = [
-    1.0,
-    1.0,
-    1.0 / 2.0,
-    1.0 / 6.0,
-    1.0 / 24.0,
-    1.0 / 120.0,
-    1.0 / 720.0,
-];
+/// e^{−y} = Σ (−y)ᵏ/k!, k = 0..6: the head of the exponential's series.
+const DECAY_SERIES: [f64; 7] = {
+    let mut head = [0.0; 7];
+    let mut k = 0;
+    while k < head.len() {
+        head[k] = EXP_SERIES[k];
+        k += 1;
+    }
+    head
+};
 
 /// √((1 − e⁻ˣ)/x) = 1 − x/4 + 5x²/96 − x³/128 + 79x⁴/92160 − 3x⁵/40960 + 71x⁶/12386304 − …,
 /// the square root of Σ (−x)ᵏ/(k + 1)! as a power series (g² = f term by term).
