@@ -274,15 +274,17 @@ pub fn quantile_select(values: &mut [f64], p: f64) -> f64 {
     // side is the shorter and take the other as the extreme of that side.
     let (low, high) = if lo < values.len() - lo - 1 {
         let (lower, &mut high, _) = values.select_nth_unstable_by(lo + 1, f64::total_cmp);
-        (lower.iter().copied().max_by(f64::total_cmp), high)
+        (
+            lower.iter().copied().max_by(f64::total_cmp).unwrap_or(high),
+            high,
+        )
     } else {
         let (_, &mut low, upper) = values.select_nth_unstable_by(lo, f64::total_cmp);
         (
-            Some(low),
+            low,
             upper.iter().copied().min_by(f64::total_cmp).unwrap_or(low),
         )
     };
-    let low = low.unwrap_or(high);
     low + frac * (high - low)
 }
 

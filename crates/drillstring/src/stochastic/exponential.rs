@@ -34,7 +34,7 @@ use nalgebra::DMatrix;
 
 /// The exact free response of the reduced model over a step Δ from t₀: every block's
 /// ξ ← Φ ξ + (constant + slope·t₀), the response to the affine top-boundary forcing, with the
-/// blocks sorted by size so that each kind is one loop without branches (the blocks are
+/// blocks split by size so that each kind is one loop without branches (the blocks are
 /// independent, so their order does not change a bit).
 #[derive(Debug, Clone)]
 pub(super) struct FreeResponse {
