@@ -33,6 +33,21 @@ pub fn philox4x32_10(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
 /// in integer arithmetic the compiler vectorizes across lanes.
 #[inline(always)]
 pub fn philox4x32_10_lanes<const L: usize>(counter: [[u32; L]; 4], key: [u32; 2]) -> [[u32; L]; 4] {
+    let out = philox_wide(counter.map(|word| word.map(u64::from)), key);
+    out.map(|word| word.map(|w| w as u32))
+}
+
+/// The low 32 bits of a `u64`.
+const LOW_HALF: u64 = 0xFFFF_FFFF;
+
+/// [`philox4x32_10_lanes`] with each 32-bit word in the low half of a 64-bit lane, the layout
+/// in which the vector units multiply 32 × 32 → 64 bits. The high halves are left unspecified
+/// (inputs and outputs alike): a round only reads the low half of a word it multiplies, its
+/// product's high half is taken by a shift, and an exclusive or keeps the low halves apart from
+/// the high ones, so no lane ever needs packing or masking between rounds. The caller keeps the
+/// low halves of the result.
+#[inline(always)]
+fn philox_wide<const L: usize>(counter: [[u64; L]; 4], key: [u32; 2]) -> [[u64; L]; 4] {
     let mut c = counter;
     let mut k = key;
     for round in 0..10 {
@@ -40,16 +55,15 @@ pub fn philox4x32_10_lanes<const L: usize>(counter: [[u32; L]; 4], key: [u32; 2]
             k[0] = k[0].wrapping_add(PHILOX_W0);
             k[1] = k[1].wrapping_add(PHILOX_W1);
         }
-        let mut next = [[0u32; L]; 4];
+        let (k0, k1) = (u64::from(k[0]), u64::from(k[1]));
+        let mut next = [[0u64; L]; 4];
         for l in 0..L {
-            let p0 = u64::from(PHILOX_M0) * u64::from(c[0][l]);
-            let p1 = u64::from(PHILOX_M1) * u64::from(c[2][l]);
-            let (hi0, lo0) = ((p0 >> 32) as u32, p0 as u32);
-            let (hi1, lo1) = ((p1 >> 32) as u32, p1 as u32);
-            next[0][l] = hi1 ^ c[1][l] ^ k[0];
-            next[1][l] = lo1;
-            next[2][l] = hi0 ^ c[3][l] ^ k[1];
-            next[3][l] = lo0;
+            let p0 = u64::from(PHILOX_M0) * (c[0][l] & LOW_HALF);
+            let p1 = u64::from(PHILOX_M1) * (c[2][l] & LOW_HALF);
+            next[0][l] = (p1 >> 32) ^ c[1][l] ^ k0;
+            next[1][l] = p1;
+            next[2][l] = (p0 >> 32) ^ c[3][l] ^ k1;
+            next[3][l] = p0;
         }
         c = next;
     }
@@ -191,7 +205,8 @@ pub fn box_muller<const L: usize>(first: [u64; L], second: [u64; L]) -> (Lanes<L
 #[derive(Debug, Clone)]
 pub struct LaneNoise<const L: usize> {
     key: [u32; 2],
-    counter: [[u32; L]; 4],
+    /// The Philox counters, one 32-bit word in each `u64` (see [`philox_wide`]).
+    counter: [[u64; L]; 4],
     spare: Option<Lanes<L>>,
     blocks_left: bool,
 }
@@ -203,9 +218,9 @@ impl<const L: usize> LaneNoise<L> {
             key: [seed as u32, (seed >> 32) as u32],
             counter: [
                 [0; L],
-                [stream; L],
-                sample_indices.map(|i| i as u32),
-                sample_indices.map(|i| (i >> 32) as u32),
+                [u64::from(stream); L],
+                sample_indices.map(|i| i & LOW_HALF),
+                sample_indices.map(|i| i >> 32),
             ],
             spare: None,
             blocks_left: true,
@@ -226,16 +241,18 @@ impl<const L: usize> LaneNoise<L> {
             "LaneNoise exhausted: all 2^32 blocks of stream {} were used",
             self.counter[1][0]
         );
-        let out = philox4x32_10_lanes(self.counter, self.key);
+        let out = philox_wide(self.counter, self.key);
         let mut first = [0u64; L];
         let mut second = [0u64; L];
         for l in 0..L {
-            first[l] = u64::from(out[0][l]) | (u64::from(out[1][l]) << 32);
-            second[l] = u64::from(out[2][l]) | (u64::from(out[3][l]) << 32);
+            first[l] = (out[0][l] & LOW_HALF) | (out[1][l] << 32);
+            second[l] = (out[2][l] & LOW_HALF) | (out[3][l] << 32);
         }
-        match self.counter[0][0].checked_add(1) {
-            Some(next) => self.counter[0] = [next; L],
-            None => self.blocks_left = false,
+        let block = self.counter[0][0];
+        if block < LOW_HALF {
+            self.counter[0] = [block + 1; L];
+        } else {
+            self.blocks_left = false;
         }
         let (cos, sin) = box_muller(first, second);
         self.spare = Some(sin);
