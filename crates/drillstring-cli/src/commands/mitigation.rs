@@ -11,6 +11,7 @@ use crate::figures::mitigation::{
 };
 use crate::input::{BadInput, CaseArgs, positive_grid_flag, set_key};
 use crate::output::{OutputDir, SUMMARY, print_json, write_json};
+use crate::progress;
 use crate::table::Table;
 use anyhow::{Context, Result};
 use clap::Args;
@@ -19,6 +20,7 @@ use drillstring::simulate::Model;
 use drillstring::stability::scan_weight_on_bit;
 use drillstring::study::{SEVERE_STICK_SLIP_PCT, severe_fraction};
 use drillstring::top_drive::{self, TopBoundary};
+use rayon::prelude::*;
 use std::f64::consts::PI;
 use std::path::PathBuf;
 
@@ -227,8 +229,6 @@ pub fn execute(args: &MitigationArgs, out: Option<&OutputDir>) -> Result<(Mitiga
     let base = Case::from_table(table.clone())?;
     let om = base.operation.top_speed;
     let speeds: Vec<f64> = rpms.iter().map(|r| r * PI / 30.0).collect();
-    let mut rows = Vec::new();
-    let mut traces = Vec::new();
     let mut parameters = Vec::new();
     let mut hopf = Vec::new();
     let mut at_speed = Vec::new();
@@ -248,51 +248,26 @@ pub fn execute(args: &MitigationArgs, out: Option<&OutputDir>) -> Result<(Mitiga
         if let Some(here) = scans.last() {
             at_speed.push(onset_of(kind, om * 30.0 / PI, &here.scan));
         }
-        for &wob in &wobs {
-            let case = case_of_kind(&table, kind, wob)?;
-            let (sim, report) = simulate::run_case(&case, args.quiet)?;
-            let s = &report.report.summary;
-            let end = sim.observations.last().map_or(0.0, |o| o.time);
-            let shown: Vec<_> = sim
-                .observations
-                .iter()
-                .filter(|o| o.time >= end - TRACE_SECONDS)
-                .collect();
-            traces.push(ControllerTrace {
-                kind: kind.clone(),
-                wob_kn: wob,
-                time: shown.iter().map(|o| o.time).collect(),
-                bit_speed: shown.iter().map(|o| o.bit_speed).collect(),
-                top_speed: shown.iter().map(|o| o.top_speed).collect(),
-            });
-            let sc = case_of_kind(&stochastic, kind, wob)?;
-            let mut ensembles = Vec::new();
-            for (key, settings) in mc::selected_processes(&sc, "both")? {
-                let e = mc::run_ensemble(&sc, key, &settings, args.quiet)?;
-                ensembles.push(EnsembleCell {
-                    process: key.to_string(),
-                    mean_pct: e.summary.stick_slip_severity_pct.mean,
-                    p_severe: severe_fraction(&e.samples),
-                    top_speed_fluctuation_pct: e
-                        .summary
-                        .top_speed_fluctuation_pct
-                        .as_ref()
-                        .map_or(0.0, |f| f.mean),
-                    max_motor_torque_n_m: e.summary.top_torque_range_n_m.1,
-                    failed: e.summary.failed,
-                    samples: e.summary.samples,
-                });
-            }
-            rows.push(MitigationRow {
-                kind: kind.clone(),
-                wob_kn: wob,
-                deterministic_pct: s.stick_slip_severity_pct,
-                top_speed_fluctuation_pct: s.top_speed_fluctuation_pct,
-                motor_torque_n_m: (s.min_top_torque_n_m, s.max_top_torque_n_m),
-                ensembles,
-            });
-        }
     }
+    // The cells (kind × W̄ob: a deterministic run and the two ensembles) are independent: run
+    // together, they keep both cores busy through each one's serial deterministic run and its
+    // ensembles' last, partly filled batches. Every sample is a function of its (seed, index),
+    // so the order changes no number; the results keep the cells' order.
+    let cells: Vec<(&str, f64)> = kinds
+        .iter()
+        .flat_map(|kind| wobs.iter().map(move |&wob| (kind.as_str(), wob)))
+        .collect();
+    let bar = progress::bar(cells.len() as u64, "top-drive cells", "cells", args.quiet);
+    let done: Vec<(ControllerTrace, MitigationRow)> = cells
+        .par_iter()
+        .map(|&(kind, wob)| {
+            let cell = run_cell(&table, &stochastic, kind, wob);
+            bar.inc(1);
+            cell
+        })
+        .collect::<Result<_>>()?;
+    bar.finish_and_clear();
+    let (traces, rows): (Vec<_>, Vec<_>) = done.into_iter().unzip();
     let summary = MitigationSummary {
         status: "complete",
         top_speed_rpm: om * 30.0 / PI,
@@ -344,6 +319,60 @@ pub fn execute(args: &MitigationArgs, out: Option<&OutputDir>) -> Result<(Mitiga
         staging.commit()?;
     }
     Ok((summary, compute))
+}
+
+/// One cell of the comparison: the deterministic run of top-drive `kind` at `wob_kn` (its
+/// summary and the trace drawn) and its OU and CP ensembles. Its progress bars are off: the
+/// cells run concurrently under one bar.
+fn run_cell(
+    table: &toml::Table,
+    stochastic: &toml::Table,
+    kind: &str,
+    wob: f64,
+) -> Result<(ControllerTrace, MitigationRow)> {
+    let case = case_of_kind(table, kind, wob)?;
+    let (sim, report) = simulate::run_case(&case, true)?;
+    let s = &report.report.summary;
+    let end = sim.observations.last().map_or(0.0, |o| o.time);
+    let shown: Vec<_> = sim
+        .observations
+        .iter()
+        .filter(|o| o.time >= end - TRACE_SECONDS)
+        .collect();
+    let trace = ControllerTrace {
+        kind: kind.to_string(),
+        wob_kn: wob,
+        time: shown.iter().map(|o| o.time).collect(),
+        bit_speed: shown.iter().map(|o| o.bit_speed).collect(),
+        top_speed: shown.iter().map(|o| o.top_speed).collect(),
+    };
+    let sc = case_of_kind(stochastic, kind, wob)?;
+    let mut ensembles = Vec::new();
+    for (key, settings) in mc::selected_processes(&sc, "both")? {
+        let e = mc::run_ensemble(&sc, key, &settings, true)?;
+        ensembles.push(EnsembleCell {
+            process: key.to_string(),
+            mean_pct: e.summary.stick_slip_severity_pct.mean,
+            p_severe: severe_fraction(&e.samples),
+            top_speed_fluctuation_pct: e
+                .summary
+                .top_speed_fluctuation_pct
+                .as_ref()
+                .map_or(0.0, |f| f.mean),
+            max_motor_torque_n_m: e.summary.top_torque_range_n_m.1,
+            failed: e.summary.failed,
+            samples: e.summary.samples,
+        });
+    }
+    let row = MitigationRow {
+        kind: kind.to_string(),
+        wob_kn: wob,
+        deterministic_pct: s.stick_slip_severity_pct,
+        top_speed_fluctuation_pct: s.top_speed_fluctuation_pct,
+        motor_torque_n_m: (s.min_top_torque_n_m, s.max_top_torque_n_m),
+        ensembles,
+    };
+    Ok((trace, row))
 }
 
 fn onset_of(kind: &str, rpm: f64, scan: &drillstring::stability::Scan) -> Onset {
