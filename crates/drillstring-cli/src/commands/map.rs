@@ -150,7 +150,8 @@ struct MapReport {
     rpm: Vec<f64>,
     processes: Vec<&'static str>,
     samples_per_point: Option<u64>,
-    /// Wall time of the points run in this invocation, s.
+    /// Wall time of the points run in this invocation, s (the linear thresholds run beside
+    /// them, on the same cores).
     wall_time_s: f64,
     /// Points run per second of wall time in this invocation.
     points_per_s: f64,
@@ -200,15 +201,13 @@ pub fn finish(args: &MapArgs, absent: Absent) -> Result<()> {
 /// `drillstring run`, which reads the map back from its summary.json. Returns the computing
 /// time, s: the wall time of its points and of the linear thresholds (the rest is writing).
 pub fn write_map(args: &MapArgs, dir: &OutputDir) -> Result<f64> {
-    execute(args, dir, Absent::Run).map(|done| {
-        done.map_or(0.0, |(_, result, _, thresholds_s)| {
-            result.wall_time_s + thresholds_s
-        })
-    })
+    execute(args, dir, Absent::Run)
+        .map(|done| done.map_or(0.0, |(_, _, _, computing_s)| computing_s))
 }
 
 /// Runs (or resumes) the map and writes its files; with `--shard`, runs only the shard's points
-/// and writes the shard (`None`). The last value is the wall time of the linear thresholds, s.
+/// and writes the shard (`None`). The last value is the wall time of the computing: the points
+/// and the linear thresholds, which run together, s.
 fn execute(
     args: &MapArgs,
     dir: &OutputDir,
@@ -291,7 +290,34 @@ fn execute(
         )
         .map(|()| None);
     }
-    let result = run_grid(dir, kind, &points, schedule, args.quiet, &run_point)?;
+    // The linear thresholds need no point of the map: computed beside the points, they fill the
+    // cores the points' last round leaves idle.
+    let started = std::time::Instant::now();
+    let (result, thresholds) = rayon::join(
+        || run_grid(dir, kind, &points, schedule, args.quiet, &run_point),
+        || {
+            let threshold = linear_threshold(points.first().map(|p| &p.case), &rad_s);
+            let compared = compared_kinds
+                .iter()
+                .map(|kind| {
+                    let case = mitigation::case_of_kind(&case_table, kind, grid.wob_kn[0])?;
+                    let threshold_kn = linear_threshold(Some(&case), &rad_s).map_err(|why| {
+                        BadInput(format!(
+                            "--compare-top-drives {kind}: no linear stability analysis: {why}"
+                        ))
+                    })?;
+                    Ok(figures::ComparedThreshold {
+                        kind: kind.clone(),
+                        threshold_kn,
+                    })
+                })
+                .collect::<Result<Vec<_>>>()?;
+            Ok::<_, anyhow::Error>((threshold, compared))
+        },
+    );
+    let computing_s = started.elapsed().as_secs_f64();
+    let result = result?;
+    let (threshold, compared) = thresholds?;
     let coords = grid.coordinates();
     let table = if stochastic {
         stochastic_table(&coords, &result.outcomes)?
@@ -299,22 +325,6 @@ fn execute(
         deterministic_table(&coords, &result.outcomes)?
     };
     table.write_parquet(&dir.join("map.parquet"))?;
-    let thresholds_started = std::time::Instant::now();
-    let threshold = linear_threshold(points.first().map(|p| &p.case), &rad_s);
-    let mut compared = Vec::new();
-    for kind in &compared_kinds {
-        let case = mitigation::case_of_kind(&case_table, kind, grid.wob_kn[0])?;
-        let threshold_kn = linear_threshold(Some(&case), &rad_s).map_err(|why| {
-            BadInput(format!(
-                "--compare-top-drives {kind}: no linear stability analysis: {why}"
-            ))
-        })?;
-        compared.push(figures::ComparedThreshold {
-            kind: kind.clone(),
-            threshold_kn,
-        });
-    }
-    let thresholds_s = thresholds_started.elapsed().as_secs_f64();
     let top_drive = points
         .first()
         .map_or("constant-speed", |p| p.case.top_drive.name());
@@ -345,7 +355,7 @@ fn execute(
     report.compared_top_drives = compared;
     dir.claim_contents()?;
     write_json(&dir.join(SUMMARY), &report)?;
-    Ok(Some((grid, result, report, thresholds_s)))
+    Ok(Some((grid, result, report, computing_s)))
 }
 
 /// The linear Hopf threshold W̄ob_crit (kN) at each top speed (rad/s) of the map, from the
