@@ -8,7 +8,7 @@
 //! benchmarks whose name contains it: `cargo bench -p drillstring -- "Monte Carlo ou"`.
 //!
 //! The lock-step kernel is measured on every instruction set the CPU has (`DRILLSTRING_ISA`,
-//! e.g. `avx2,portable`, picks some), on one thread over `DRILLSTRING_BENCH_LANE_SAMPLES`
+//! e.g. `avx2,avx,portable`, picks some), on one thread over `DRILLSTRING_BENCH_LANE_SAMPLES`
 //! samples (default 32), with its fraction of the compute floor: the kernel's floating-point
 //! operations per sample-step (+, −, ×, ÷, √, counted once by running one sample on a counting
 //! lane type) over the core's peak without fused multiply–adds (two vector operations per cycle
@@ -280,7 +280,7 @@ fn instruction_sets() -> Vec<InstructionSet> {
                 InstructionSet::from_name(name.trim())
                     .filter(|set| set.is_available())
                     .unwrap_or_else(|| {
-                        panic!("DRILLSTRING_ISA: \"{name}\" is not a set this CPU has (avx512, avx2, portable)")
+                        panic!("DRILLSTRING_ISA: \"{name}\" is not a set this CPU has (avx512, avx2, avx, portable)")
                     })
             })
             .collect(),

@@ -458,6 +458,9 @@ impl MonteCarlo {
             InstructionSet::Avx2 => unsafe {
                 self.run_exponential_avx2(law, process, indices, run)
             },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU has AVX (checked above).
+            InstructionSet::Avx => unsafe { self.run_exponential_avx(law, process, indices, run) },
             _ => self.run_exponential_lanes::<_, _, BATCH_LANES, Lanes<BATCH_LANES>>(
                 law, process, indices, run,
             ),
@@ -478,6 +481,27 @@ impl MonteCarlo {
         P: Process + LaneProcess,
     {
         self.run_exponential_lanes::<_, _, BATCH_LANES, avx512::F64x16>(law, process, indices, run)
+    }
+
+    /// The portable lanes compiled for AVX: the compiler keeps them in 256-bit registers and,
+    /// as everywhere (see [`crate::lanes`]), never fuses two operations into one, so the numbers
+    /// are the portable ones.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn run_exponential_avx<Law, P>(
+        &self,
+        law: &Law,
+        process: &P,
+        indices: [u64; BATCH_LANES],
+        run: &RunSpec,
+    ) -> [SampleResult; BATCH_LANES]
+    where
+        Law: BitRockLaw + LaneLaw + ?Sized,
+        P: Process + LaneProcess,
+    {
+        self.run_exponential_lanes::<_, _, BATCH_LANES, Lanes<BATCH_LANES>>(
+            law, process, indices, run,
+        )
     }
 
     #[cfg(target_arch = "x86_64")]

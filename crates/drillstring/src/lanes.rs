@@ -1054,15 +1054,19 @@ pub enum InstructionSet {
     /// AVX2 (with FMA, which the kernel does not use for its numbers): 16 lanes in four
     /// registers.
     Avx2,
+    /// AVX without AVX2 (Sandy Bridge and Ivy Bridge, 2011–2013, still in older clusters): the
+    /// portable [`Lanes`] compiled for AVX, which the compiler puts in 256-bit registers.
+    Avx,
     /// Whatever the build targets (SSE2 on x86-64, NEON on aarch64): [`Lanes`].
     Portable,
 }
 
 impl InstructionSet {
     /// Every set, widest first.
-    pub const ALL: [InstructionSet; 3] = [
+    pub const ALL: [InstructionSet; 4] = [
         InstructionSet::Avx512,
         InstructionSet::Avx2,
+        InstructionSet::Avx,
         InstructionSet::Portable,
     ];
 
@@ -1087,8 +1091,10 @@ impl InstructionSet {
                 use std::arch::is_x86_feature_detected as has;
                 has!("avx2") && has!("fma")
             }
+            #[cfg(target_arch = "x86_64")]
+            InstructionSet::Avx => std::arch::is_x86_feature_detected!("avx"),
             #[cfg(not(target_arch = "x86_64"))]
-            InstructionSet::Avx512 | InstructionSet::Avx2 => false,
+            InstructionSet::Avx512 | InstructionSet::Avx2 | InstructionSet::Avx => false,
             InstructionSet::Portable => true,
         }
     }
@@ -1101,11 +1107,12 @@ impl InstructionSet {
             .collect()
     }
 
-    /// "avx512", "avx2" or "portable".
+    /// "avx512", "avx2", "avx" or "portable".
     pub fn name(self) -> &'static str {
         match self {
             InstructionSet::Avx512 => "avx512",
             InstructionSet::Avx2 => "avx2",
+            InstructionSet::Avx => "avx",
             InstructionSet::Portable => "portable",
         }
     }
@@ -1121,7 +1128,7 @@ impl InstructionSet {
     pub fn register_lanes(self) -> usize {
         match self {
             InstructionSet::Avx512 => 8,
-            InstructionSet::Avx2 => 4,
+            InstructionSet::Avx2 | InstructionSet::Avx => 4,
             InstructionSet::Portable => 2,
         }
     }
