@@ -215,6 +215,30 @@ pub struct UnavailableInstructionSet {
     pub available: &'static str,
 }
 
+/// A batch of the default scheme on lane type `$lanes`, compiled with the target features
+/// `$features` so that everything it inlines uses them. Calling it is `unsafe`: the caller
+/// checks that the CPU has the features. x86-64 only.
+macro_rules! instruction_set_kernel {
+    ($(#[$doc:meta])* $name:ident, $features:literal, $lanes:ty) => {
+        $(#[$doc])*
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        fn $name<Law, P>(
+            &self,
+            law: &Law,
+            process: &P,
+            indices: [u64; BATCH_LANES],
+            run: &RunSpec,
+        ) -> [SampleResult; BATCH_LANES]
+        where
+            Law: BitRockLaw + LaneLaw + ?Sized,
+            P: Process + LaneProcess,
+        {
+            self.run_exponential_lanes::<_, _, BATCH_LANES, $lanes>(law, process, indices, run)
+        }
+    };
+}
+
 impl MonteCarlo {
     /// Runs the deterministic warm-up and continuation once for `process`.
     pub fn new(case: &Case, process: &ProcessSettings) -> Result<MonteCarlo, EnsembleError> {
@@ -467,58 +491,26 @@ impl MonteCarlo {
         }
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw")]
-    fn run_exponential_avx512<Law, P>(
-        &self,
-        law: &Law,
-        process: &P,
-        indices: [u64; BATCH_LANES],
-        run: &RunSpec,
-    ) -> [SampleResult; BATCH_LANES]
-    where
-        Law: BitRockLaw + LaneLaw + ?Sized,
-        P: Process + LaneProcess,
-    {
-        self.run_exponential_lanes::<_, _, BATCH_LANES, avx512::F64x16>(law, process, indices, run)
-    }
-
-    /// The portable lanes compiled for AVX: the compiler keeps them in 256-bit registers and,
-    /// as everywhere (see [`crate::lanes`]), never fuses two operations into one, so the numbers
-    /// are the portable ones.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    fn run_exponential_avx<Law, P>(
-        &self,
-        law: &Law,
-        process: &P,
-        indices: [u64; BATCH_LANES],
-        run: &RunSpec,
-    ) -> [SampleResult; BATCH_LANES]
-    where
-        Law: BitRockLaw + LaneLaw + ?Sized,
-        P: Process + LaneProcess,
-    {
-        self.run_exponential_lanes::<_, _, BATCH_LANES, Lanes<BATCH_LANES>>(
-            law, process, indices, run,
-        )
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn run_exponential_avx2<Law, P>(
-        &self,
-        law: &Law,
-        process: &P,
-        indices: [u64; BATCH_LANES],
-        run: &RunSpec,
-    ) -> [SampleResult; BATCH_LANES]
-    where
-        Law: BitRockLaw + LaneLaw + ?Sized,
-        P: Process + LaneProcess,
-    {
-        self.run_exponential_lanes::<_, _, BATCH_LANES, avx2::F64x16>(law, process, indices, run)
-    }
+    instruction_set_kernel!(
+        /// The kernel on AVX-512 registers.
+        run_exponential_avx512,
+        "avx512f,avx512dq,avx512vl,avx512bw",
+        avx512::F64x16
+    );
+    instruction_set_kernel!(
+        /// The portable lanes compiled for AVX: the compiler keeps them in 256-bit registers
+        /// and, as everywhere (see [`crate::lanes`]), never fuses two operations into one, so
+        /// the numbers are the portable ones.
+        run_exponential_avx,
+        "avx",
+        Lanes<BATCH_LANES>
+    );
+    instruction_set_kernel!(
+        /// The kernel on AVX2 registers.
+        run_exponential_avx2,
+        "avx2,fma",
+        avx2::F64x16
+    );
 
     #[inline(always)]
     fn run_exponential_lanes<Law, P, const W: usize, V: Vector<W>>(
