@@ -321,7 +321,7 @@ pub fn execute(args: &MitigationArgs, out: Option<&OutputDir>) -> Result<(Mitiga
     Ok((summary, compute))
 }
 
-/// One cell of the comparison: the deterministic run of top-drive `kind` at `wob_kn` (its
+/// One cell of the comparison: the deterministic run of top-drive `kind` at `wob` kN (its
 /// summary and the trace drawn) and its OU and CP ensembles. Its progress bars are off: the
 /// cells run concurrently under one bar.
 fn run_cell(
