@@ -195,12 +195,16 @@ where
             project(&model.bit_axial_position, &self.xi).to_lanes().0,
         ];
         let gain = [c.g[0], c.g[1], c.g[2], self.position_gain];
-        // The end-of-step motor demand without the held terms, per lane.
-        let demand_free = c.motor.as_ref().map(|m| {
-            (m.row.project(&self.xi) + V::splat(m.constant + m.slope * (t0 + dt)))
-                .to_lanes()
-                .0
-        });
+        // The end-of-step motor demand without the held terms, per lane (a `match`, not a
+        // closure, which may stay out of line without the kernel's target features).
+        let demand_free = match c.motor.as_ref() {
+            Some(m) => Some(
+                (m.row.project(&self.xi) + V::splat(m.constant + m.slope * (t0 + dt)))
+                    .to_lanes()
+                    .0,
+            ),
+            None => None,
+        };
         let mut excess = [0.0; W];
 
         let mut failures: [Option<StepFailure>; W] = [None; W];

@@ -464,12 +464,16 @@ where
     }
 }
 
-/// Σᵢ bᵢ xᵢ lane by lane.
+/// Σᵢ bᵢ xᵢ lane by lane, in index order. A loop, not `Iterator::fold`: the compiler may keep
+/// the fold out of line, compiled without the kernel's target features, where every vector
+/// operation becomes a call.
 #[inline(always)]
 pub(super) fn project<const W: usize, V: Vector<W>>(b: &[f64], x: &[V]) -> V {
-    b.iter()
-        .zip(x)
-        .fold(V::splat(0.0), |acc, (&bi, &xi)| acc + xi * bi)
+    let mut acc = V::splat(0.0);
+    for (&bi, &xi) in b.iter().zip(x) {
+        acc += xi * bi;
+    }
+    acc
 }
 
 /// A4/a4 = (a4m/a4)(h + H)² lane by lane, as [`StochasticDrillString::cutting_factor`].
@@ -575,9 +579,12 @@ where
             c.reads[2].project(&state.xi),
         ];
 
-        // The end-of-step demand without the held terms.
-        let demand_free =
-            motor.map(|m| m.row.project(&state.xi) + V::splat(m.constant + m.slope * (t0 + dt)));
+        // The end-of-step demand without the held terms (a `match`, not `Option::map`: a
+        // closure may stay out of line, compiled without the kernel's target features).
+        let demand_free = match motor {
+            Some(m) => Some(m.row.project(&state.xi) + V::splat(m.constant + m.slope * (t0 + dt))),
+            None => None,
+        };
 
         // Solve s = free − G·F(s) + g_m e(F(s)) for the end-of-step bit motion s = (u̇, w, θ),
         // per lane.
