@@ -900,13 +900,13 @@ impl Envelope {
         let rows: Vec<[f64; 4]> = (0..len)
             .into_par_iter()
             .map_init(
-                || Vec::with_capacity(columns.len()),
-                |values: &mut Vec<f64>, k| {
+                || (Vec::with_capacity(columns.len()), Vec::new()),
+                |(values, keys): &mut (Vec<f32>, Vec<i32>), k| {
                     values.clear();
-                    values.extend(columns.iter().map(|c| f64::from(c[k])));
-                    let m = ExactMoments::from_slice(values);
-                    let q025 = stats::quantile_select(values, 0.025);
-                    let q975 = stats::quantile_select(values, 0.975);
+                    values.extend(columns.iter().map(|c| c[k]));
+                    let m = ExactMoments::from_f32(values);
+                    let q025 = stats::quantile_select_f32(values, 0.025, keys);
+                    let q975 = stats::quantile_select_f32(values, 0.975, keys);
                     [m.mean(), m.std(), q025, q975]
                 },
             )

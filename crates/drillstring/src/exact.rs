@@ -135,10 +135,15 @@ impl ExactSum {
         if mantissa == 0 {
             return;
         }
+        self.add_integer(mantissa as u64, bits >> 63 == 1, position);
+    }
+
+    /// Adds ±`magnitude` · 2^(`position` − 1074) exactly, `position` ≥ 0.
+    fn add_integer(&mut self, magnitude: u64, negative: bool, position: i64) {
         let digit = (position / i64::from(DIGIT_BITS)) as usize;
-        let shifted = i128::from(mantissa) << (position % i64::from(DIGIT_BITS));
-        let signed = if bits >> 63 == 1 { -shifted } else { shifted };
-        // The shifted mantissa spans at most 85 bits: two full digits and the signed rest.
+        let shifted = i128::from(magnitude) << (position % i64::from(DIGIT_BITS));
+        let signed = if negative { -shifted } else { shifted };
+        // The shifted magnitude spans at most 95 bits: two full digits and the signed rest.
         let mut rest = signed;
         for d in &mut self.digits[digit..digit + 2] {
             *d += (rest & i128::from(DIGIT_MASK)) as i64;
@@ -149,6 +154,13 @@ impl ExactSum {
         if self.pending >= CARRY_EVERY {
             self.propagate_carries();
         }
+    }
+
+    /// Adds ±`magnitude` · 2^(`position` − 1074) exactly for a magnitude of up to 128 bits, as
+    /// its two 64-bit halves.
+    fn add_wide_integer(&mut self, magnitude: u128, negative: bool, position: i64) {
+        self.add_integer(magnitude as u64, negative, position);
+        self.add_integer((magnitude >> 64) as u64, negative, position + 64);
     }
 
     /// Adds the exact product `a · b` (as the rounded product and its rounding error, which
@@ -311,6 +323,73 @@ fn total_min(a: f64, b: f64) -> f64 {
     if b.total_cmp(&a).is_lt() { b } else { a }
 }
 
+/// Σx and Σx² of finite `f32` values as exact integer sums in units of their smallest non-zero
+/// exponent (see [`ExactMoments::from_f32`]).
+#[derive(Debug, PartialEq)]
+struct IntegerSums {
+    /// Σ M·2^(E − E_min).
+    sum: i128,
+    /// Σ M²·2^(2(E − E_min)).
+    squares: u128,
+    /// E_min; `None` when every value is zero.
+    lowest: Option<i32>,
+}
+
+impl IntegerSums {
+    /// The sums, or `None` where a value is not finite or the exponents spread too far for them.
+    fn of(values: &[f32]) -> Option<IntegerSums> {
+        // v = mantissa · 2^exponent with |mantissa| < 2²⁴.
+        let decompose = |v: f32| {
+            let bits = v.to_bits();
+            let biased = ((bits >> 23) & 0xff) as i32;
+            let fraction = i64::from(bits & 0x7f_ffff);
+            let (mantissa, exponent) = if biased == 0 {
+                (fraction, -149)
+            } else {
+                (fraction | 0x80_0000, biased - 150)
+            };
+            (if bits >> 31 == 1 { -mantissa } else { mantissa }, exponent)
+        };
+        let (mut lowest, mut highest) = (i32::MAX, i32::MIN);
+        for &v in values {
+            if !v.is_finite() {
+                return None;
+            }
+            let (mantissa, exponent) = decompose(v);
+            if mantissa != 0 {
+                lowest = lowest.min(exponent);
+                highest = highest.max(exponent);
+            }
+        }
+        if lowest > highest {
+            return Some(IntegerSums {
+                sum: 0,
+                squares: 0,
+                lowest: None,
+            });
+        }
+        // n values of |M| < 2²⁴ shifted by up to `spread` bits: the squares' sum is below
+        // 2^(bits(n) + 48 + 2 spread), which must stay within 127 bits (the plain sum's
+        // 2^(bits(n) + 24 + spread) then stays within 126).
+        let count_bits = 64 - (values.len() as u64).leading_zeros() as i32;
+        if 2 * (highest - lowest) > 127 - 48 - count_bits {
+            return None;
+        }
+        let (mut sum, mut squares) = (0i128, 0u128);
+        for &v in values {
+            let (mantissa, exponent) = decompose(v);
+            let shift = (exponent - lowest) as u32;
+            sum += i128::from(mantissa) << shift;
+            squares += ((mantissa * mantissa) as u128) << (2 * shift);
+        }
+        Some(IntegerSums {
+            sum,
+            squares,
+            lowest: Some(lowest),
+        })
+    }
+}
+
 /// Count, mean, variance, minimum and maximum of a sample from exact sums of x and x², so the
 /// results are the same bits for any order and any split of the sample.
 ///
@@ -350,6 +429,39 @@ impl ExactMoments {
         let mut m = ExactMoments::new();
         for &x in values {
             m.push(x);
+        }
+        m
+    }
+
+    /// Accumulates every value of an `f32` slice: the same accumulator as [`Self::from_slice`]
+    /// of the values widened to `f64`, several times faster.
+    ///
+    /// A finite `f32` is M·2ᴱ with an integer |M| < 2²⁴. Where the exponents of the non-zero
+    /// values span a few dozen binades (every trace column of an ensemble does), Σ M·2^(E − E_min)
+    /// fits an `i128` and Σ M²·2^(2(E − E_min)) a `u128`, so both sums are exact integer sums,
+    /// added to the accumulators once. A wider spread, an infinity or a NaN takes the general
+    /// path.
+    pub fn from_f32(values: &[f32]) -> ExactMoments {
+        let Some(sums) = IntegerSums::of(values) else {
+            let mut m = ExactMoments::new();
+            for &v in values {
+                m.push(f64::from(v));
+            }
+            return m;
+        };
+        let mut m = ExactMoments::new();
+        for &v in values {
+            let x = f64::from(v);
+            m.min = total_min(m.min, x);
+            m.max = total_max(m.max, x);
+        }
+        m.count = values.len() as u64;
+        if let Some(lowest) = sums.lowest {
+            let position = i64::from(lowest) + 1074;
+            m.sum
+                .add_wide_integer(sums.sum.unsigned_abs(), sums.sum < 0, position);
+            m.sum_of_squares
+                .add_wide_integer(sums.squares, false, i64::from(lowest) + position);
         }
         m
     }
@@ -592,6 +704,66 @@ mod tests {
         assert!(ExactMoments::new().mean().is_nan());
         assert!(ExactMoments::from_slice(&[1.0]).variance().is_nan());
         assert_eq!(ExactMoments::from_slice(&[1.0, 3.0]).variance(), 2.0);
+    }
+
+    #[test]
+    fn f32_moments_are_the_accumulator_of_the_widened_values() {
+        let widened = |v: &[f32]| {
+            let x: Vec<f64> = v.iter().map(|&x| f64::from(x)).collect();
+            ExactMoments::from_slice(&x)
+        };
+        let check = |v: &[f32]| {
+            let (fast, general) = (ExactMoments::from_f32(v), widened(v));
+            // (A NaN maximum is not equal to itself; the bits are compared below.)
+            if !v.iter().any(|x| x.is_nan()) {
+                assert_eq!(fast, general, "{v:?}");
+            }
+            for (a, b) in [
+                (fast.mean(), general.mean()),
+                (fast.std(), general.std()),
+                (fast.min(), general.min()),
+                (fast.max(), general.max()),
+            ] {
+                assert_eq!(a.to_bits(), b.to_bits(), "{v:?}");
+            }
+        };
+        // Trace-like columns: a signal and its near-zero values over ~25 binades.
+        let wild: Vec<f32> = wild_values(4000).iter().map(|&x| x as f32).collect();
+        for chunk in wild.chunks(1000) {
+            let column: Vec<f32> = chunk.iter().map(|x| x.abs().clamp(1e-6, 30.0)).collect();
+            let signed: Vec<f32> = chunk.iter().map(|x| x.clamp(-3e4, 3e4) * 1e-3).collect();
+            let signed: Vec<f32> = signed
+                .iter()
+                .map(|&x| if x.abs() < 1e-5 { 0.0 } else { x })
+                .collect();
+            for c in [&column, &signed] {
+                assert!(IntegerSums::of(c).is_some());
+                check(c);
+            }
+        }
+        // The general path: a spread beyond the integer sums, infinities, NaN.
+        for v in [
+            &wild[..],
+            &[1e-40, 3e38],
+            &[1.0, f32::INFINITY],
+            &[f32::NAN, 2.0],
+        ] {
+            assert_eq!(IntegerSums::of(v), None);
+        }
+        check(&wild);
+        check(&[1e-40, 3e38, -2.5, 0.0]);
+        check(&[f32::MIN_POSITIVE, -f32::MAX, f32::MAX, 1.0]);
+        check(&[1.0, f32::INFINITY]);
+        check(&[f32::NAN, 2.0]);
+        // Subnormals together, exact cancellation, zeros of both signs, one value, none.
+        check(&[1e-45, 3e-45, -2e-45, 1e-44]);
+        check(&[0.1, -0.1, 7.25, -7.25]);
+        check(&[0.0, -0.0, 0.0]);
+        check(&[-0.0]);
+        check(&[123.456]);
+        check(&[]);
+        // Many equal values: the sums' bound in the count.
+        check(&vec![16_777_215.0; 70_000]);
     }
 
     #[test]

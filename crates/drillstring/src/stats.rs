@@ -261,6 +261,31 @@ pub fn quantile(values: &[f64], p: f64) -> f64 {
 /// same value as [`quantile_sorted`] on the sorted values (order statistics do not depend on
 /// how they are found), in O(n). Reorders `values`; NaNs order as [`f64::total_cmp`] puts them.
 pub fn quantile_select(values: &mut [f64], p: f64) -> f64 {
+    select_r7(values, p, f64::total_cmp, |v| v)
+}
+
+/// [`quantile_select`] of `f32` values (the kept traces): the same value as on the values
+/// widened to `f64`. The selection runs on integer keys in the order of [`f32::total_cmp`],
+/// written to `keys` (scratch, reused between calls), several times faster than comparing
+/// floats by total order.
+pub fn quantile_select_f32(values: &[f32], p: f64, keys: &mut Vec<i32>) -> f64 {
+    // The bits as a signed integer with the magnitude bits of negative values flipped, ordered
+    // as f32::total_cmp orders the values; the map is its own inverse.
+    let key = |bits: i32| bits ^ ((((bits >> 31) as u32) >> 1) as i32);
+    keys.clear();
+    keys.extend(values.iter().map(|v| key(v.to_bits() as i32)));
+    select_r7(keys, p, Ord::cmp, |k| {
+        f64::from(f32::from_bits(key(k) as u32))
+    })
+}
+
+/// The R-7 quantile `p` of `values` in the order `compare`, as `f64` by `value`.
+fn select_r7<T: Copy>(
+    values: &mut [T],
+    p: f64,
+    compare: impl Fn(&T, &T) -> std::cmp::Ordering + Copy,
+    value: impl Fn(T) -> f64,
+) -> f64 {
     if values.is_empty() || !(0.0..=1.0).contains(&p) {
         return f64::NAN;
     }
@@ -268,23 +293,18 @@ pub fn quantile_select(values: &mut [f64], p: f64) -> f64 {
     let lo = h.floor() as usize;
     let frac = h - lo as f64;
     if frac == 0.0 {
-        return *values.select_nth_unstable_by(lo, f64::total_cmp).1;
+        return value(*values.select_nth_unstable_by(lo, compare).1);
     }
     // Order statistics lo and lo + 1 (frac > 0 puts lo + 1 in range): select the one whose far
     // side is the shorter and take the other as the extreme of that side.
     let (low, high) = if lo < values.len() - lo - 1 {
-        let (lower, &mut high, _) = values.select_nth_unstable_by(lo + 1, f64::total_cmp);
-        (
-            lower.iter().copied().max_by(f64::total_cmp).unwrap_or(high),
-            high,
-        )
+        let (lower, &mut high, _) = values.select_nth_unstable_by(lo + 1, compare);
+        (lower.iter().copied().max_by(compare).unwrap_or(high), high)
     } else {
-        let (_, &mut low, upper) = values.select_nth_unstable_by(lo, f64::total_cmp);
-        (
-            low,
-            upper.iter().copied().min_by(f64::total_cmp).unwrap_or(low),
-        )
+        let (_, &mut low, upper) = values.select_nth_unstable_by(lo, compare);
+        (low, upper.iter().copied().min_by(compare).unwrap_or(low))
     };
+    let (low, high) = (value(low), value(high));
     low + frac * (high - low)
 }
 
@@ -801,6 +821,15 @@ mod tests {
             &tied[..],
         ] {
             let sorted = sorted_copy(values);
+            // The f32 selection against the f64 one of the same values, with both zeros and
+            // negative values whose keys are flipped.
+            let singles: Vec<f32> = values
+                .iter()
+                .enumerate()
+                .map(|(k, &v)| if k % 97 == 0 { -0.0 } else { v as f32 * 1.7 })
+                .collect();
+            let widened = sorted_copy(&singles.iter().map(|&v| f64::from(v)).collect::<Vec<_>>());
+            let mut keys = Vec::new();
             for &p in &[0.0, 0.025, 0.25, 0.5, 0.75, 0.975, 1.0, 0.3333, 0.9999] {
                 let mut scratch = values.to_vec();
                 assert_eq!(
@@ -809,9 +838,16 @@ mod tests {
                     "n = {}, p = {p}",
                     values.len()
                 );
+                assert_eq!(
+                    quantile_select_f32(&singles, p, &mut keys).to_bits(),
+                    quantile_sorted(&widened, p).to_bits(),
+                    "f32, n = {}, p = {p}",
+                    values.len()
+                );
             }
         }
         assert!(quantile_select(&mut [], 0.5).is_nan());
+        assert!(quantile_select_f32(&[], 0.5, &mut Vec::new()).is_nan());
         assert!(quantile_select(&mut [1.0], 1.5).is_nan());
     }
     use std::f64::consts::PI;
