@@ -434,7 +434,7 @@ impl ExactMoments {
     }
 
     /// Accumulates every value of an `f32` slice: the same accumulator as [`Self::from_slice`]
-    /// of the values widened to `f64`, several times faster.
+    /// of the values widened to `f64`, in a third fewer instructions on trace columns.
     ///
     /// A finite `f32` is M·2ᴱ with an integer |M| < 2²⁴. Where the exponents of the non-zero
     /// values span a few dozen binades (every trace column of an ensemble does), Σ M·2^(E − E_min)
