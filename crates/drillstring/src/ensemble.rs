@@ -216,8 +216,10 @@ pub struct UnavailableInstructionSet {
 }
 
 /// A batch of the default scheme on lane type `$lanes`, compiled with the target features
-/// `$features` so that everything it inlines uses them. Calling it is `unsafe`: the caller
-/// checks that the CPU has the features. x86-64 only.
+/// `$features` so that everything it inlines uses them; with `$width`, the batch runs as
+/// [`BATCH_LANES`]/`$width` batches of `$width` lanes one after the other (a lane's numbers do
+/// not depend on the width). Calling it is `unsafe`: the caller checks that the CPU has the
+/// features. x86-64 only.
 macro_rules! instruction_set_kernel {
     ($(#[$doc:meta])* $name:ident, $features:literal, $lanes:ty) => {
         $(#[$doc])*
@@ -235,6 +237,35 @@ macro_rules! instruction_set_kernel {
             P: Process + LaneProcess,
         {
             self.run_exponential_lanes::<_, _, BATCH_LANES, $lanes>(law, process, indices, run)
+        }
+    };
+    ($(#[$doc:meta])* $name:ident, $features:literal, $lanes:ty, $width:literal) => {
+        $(#[$doc])*
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        fn $name<Law, P>(
+            &self,
+            law: &Law,
+            process: &P,
+            indices: [u64; BATCH_LANES],
+            run: &RunSpec,
+        ) -> [SampleResult; BATCH_LANES]
+        where
+            Law: BitRockLaw + LaneLaw + ?Sized,
+            P: Process + LaneProcess,
+        {
+            let mut results = Vec::with_capacity(BATCH_LANES);
+            for part in indices.chunks_exact($width) {
+                let mut lanes = [0; $width];
+                lanes.copy_from_slice(part);
+                results.extend(
+                    self.run_exponential_lanes::<_, _, $width, $lanes>(law, process, lanes, run),
+                );
+            }
+            match results.try_into() {
+                Ok(all) => all,
+                Err(_) => unreachable!("{BATCH_LANES} is a multiple of {}", $width),
+            }
         }
     };
 }
@@ -506,10 +537,16 @@ impl MonteCarlo {
         Lanes<BATCH_LANES>
     );
     instruction_set_kernel!(
-        /// The kernel on AVX2 registers.
+        /// The kernel on AVX2 registers, 8 lanes at a time: a value of 8 lanes fills two of the
+        /// 16 registers, one of 16 lanes four, and the Newton solve's temporaries then spill to
+        /// the stack. Measured on one thread (Zen 3, 32 × 250 s), 8 lanes run OU at
+        /// 3.50–3.63·10⁷ sample-steps/s against 3.44–3.46·10⁷ for 16, CP at 3.36–3.44·10⁷
+        /// against 3.10–3.12·10⁷, though they execute 17 % more instructions (the per-step
+        /// bookkeeping is per batch); 4 lanes, 2.5·10⁷, lose to both.
         run_exponential_avx2,
         "avx2,fma",
-        avx2::F64x16
+        avx2::F64x8,
+        8
     );
 
     #[inline(always)]

@@ -802,16 +802,18 @@ pub(crate) mod avx512 {
     }
 }
 
-/// 16 lanes in four AVX2 registers, for the lock-step kernel on x86-64 CPUs with AVX2 but
-/// without AVX-512 (most desktops and laptops).
+/// Lanes in AVX2 registers, for the lock-step kernel on x86-64 CPUs with AVX2 but without
+/// AVX-512 (most desktops and laptops). [`F64s`](avx2::F64s) holds 4R lanes in R registers;
+/// the kernel runs [`F64x8`](avx2::F64x8), 8 lanes in two (the AVX2 kernel's documentation in
+/// the ensemble gives the measurements behind that width).
 ///
 /// Every operation is the AVX instruction for the same IEEE-754 operation [`Lanes`] does per
 /// lane (no fused multiply–add: it would round once where [`Lanes`] rounds twice), so results
 /// are identical to the portable and AVX-512 paths.
 ///
-/// Soundness: values of [`F64x16`] execute AVX and AVX2 instructions when created and used.
-/// The type is crate-private and only used by code the ensemble runs after checking at run time
-/// that the CPU has AVX2 ([`InstructionSet::Avx2`]); that check is what makes the `unsafe`
+/// Soundness: values of [`F64s`](avx2::F64s) execute AVX and AVX2 instructions when created and
+/// used. The type is crate-private and only used by code the ensemble runs after checking at run
+/// time that the CPU has AVX2 ([`InstructionSet::Avx2`]); that check is what makes the `unsafe`
 /// intrinsic calls here sound.
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod avx2 {
@@ -819,64 +821,61 @@ pub(crate) mod avx2 {
     use std::arch::x86_64::*;
     use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
 
-    /// 16 `f64` lanes: lanes 4r … 4r + 3 in register r.
+    /// 4R `f64` lanes: lanes 4r … 4r + 3 in register r.
     #[derive(Debug, Clone, Copy)]
-    pub(crate) struct F64x16([__m256d; 4]);
+    pub(crate) struct F64s<const R: usize>([__m256d; R]);
+
+    /// 8 lanes in two registers.
+    pub(crate) type F64x8 = F64s<2>;
 
     /// All bits of a lane set where the lane is true, as the comparisons leave them, so that a
     /// selection is one blend.
     #[derive(Debug, Clone, Copy)]
-    pub(crate) struct Mask16([__m256d; 4]);
+    pub(crate) struct MaskOf<const R: usize>([__m256d; R]);
 
-    /// `$f` applied to each of the four registers of its operands (written out, not a closure:
-    /// everything here must inline into the AVX2 kernel, see [`super::horner`]).
+    /// `$f` applied to each of the `R` registers of its operands (a loop the compiler unrolls,
+    /// not a closure: everything here must inline into the AVX2 kernel, see [`super::horner`]).
     macro_rules! each {
-        ($f:ident($($a:ident),+)) => {
-            [
-                $f($($a[0]),+),
-                $f($($a[1]),+),
-                $f($($a[2]),+),
-                $f($($a[3]),+),
-            ]
-        };
-        ($f:ident::<$p:ident>($($a:ident),+)) => {
-            [
-                $f::<$p>($($a[0]),+),
-                $f::<$p>($($a[1]),+),
-                $f::<$p>($($a[2]),+),
-                $f::<$p>($($a[3]),+),
-            ]
-        };
+        ($f:ident$(::<$p:ident>)?($($a:ident),+)) => {{
+            // SAFETY: see the module documentation.
+            let mut out = [unsafe { _mm256_setzero_pd() }; R];
+            for r in 0..R {
+                // SAFETY: see the module documentation.
+                out[r] = unsafe { $f$(::<$p>)?($($a[r]),+) };
+            }
+            out
+        }};
     }
 
-    impl Mask16 {
+    impl<const R: usize> MaskOf<R> {
         /// One bit per lane, lane 0 lowest.
         #[inline(always)]
-        fn bits(self) -> u16 {
-            let m = self.0;
-            // SAFETY: see the module documentation.
-            let [a, b, c, d] = unsafe { each!(_mm256_movemask_pd(m)) };
-            (a | (b << 4) | (c << 8) | (d << 12)) as u16
+        fn bits(self) -> u32 {
+            let mut bits = 0;
+            for r in 0..R {
+                // SAFETY: see the module documentation.
+                bits |= (unsafe { _mm256_movemask_pd(self.0[r]) } as u32) << (4 * r);
+            }
+            bits
         }
     }
 
-    impl LaneMask for Mask16 {
+    impl<const R: usize> LaneMask for MaskOf<R> {
         #[inline(always)]
         fn splat(value: bool) -> Self {
             let bits = if value { u64::MAX } else { 0 };
-            Mask16(F64x16::splat(f64::from_bits(bits)).0)
+            MaskOf(F64s::<R>::splat_bits(f64::from_bits(bits)).0)
         }
         #[inline(always)]
         fn and(self, other: Self) -> Self {
             let (a, b) = (self.0, other.0);
-            // SAFETY: see the module documentation.
-            Mask16(unsafe { each!(_mm256_and_pd(a, b)) })
+            MaskOf(each!(_mm256_and_pd(a, b)))
         }
         #[inline(always)]
         fn and_not(self, other: Self) -> Self {
+            // andnot(b, a) = !b & a.
             let (a, b) = (self.0, other.0);
-            // SAFETY: see the module documentation; andnot(b, a) = !b & a.
-            Mask16(unsafe { each!(_mm256_andnot_pd(b, a)) })
+            MaskOf(each!(_mm256_andnot_pd(b, a)))
         }
         #[inline(always)]
         fn any(self) -> bool {
@@ -884,7 +883,7 @@ pub(crate) mod avx2 {
         }
         #[inline(always)]
         fn all(self) -> bool {
-            self.bits() == u16::MAX
+            self.bits() == (1 << (4 * R)) - 1
         }
         #[inline(always)]
         fn test(self, lane: usize) -> bool {
@@ -892,37 +891,50 @@ pub(crate) mod avx2 {
         }
         #[inline(always)]
         fn clear(&mut self, lane: usize) {
-            let mut lanes = F64x16(self.0).to_lanes();
-            lanes.0[lane] = 0.0;
-            self.0 = F64x16::from_lanes(lanes).0;
+            const { assert!(4 * R <= 16) };
+            let mut all = [0.0; 16];
+            for r in 0..R {
+                // SAFETY: see the module documentation; `all` has 16 ≥ 4R writable f64.
+                unsafe { _mm256_storeu_pd(all.as_mut_ptr().add(4 * r), self.0[r]) };
+            }
+            all[lane] = 0.0;
+            for r in 0..R {
+                // SAFETY: as above.
+                self.0[r] = unsafe { _mm256_loadu_pd(all.as_ptr().add(4 * r)) };
+            }
         }
     }
 
-    impl F64x16 {
+    impl<const R: usize> F64s<R> {
+        /// `value` in every lane.
         #[inline(always)]
-        fn compare<const PREDICATE: i32>(self, other: F64x16) -> Mask16 {
-            let (a, b) = (self.0, other.0);
+        fn splat_bits(value: f64) -> Self {
             // SAFETY: see the module documentation.
-            Mask16(unsafe { each!(_mm256_cmp_pd::<PREDICATE>(a, b)) })
+            F64s([unsafe { _mm256_set1_pd(value) }; R])
+        }
+
+        #[inline(always)]
+        fn compare<const PREDICATE: i32>(self, other: Self) -> MaskOf<R> {
+            let (a, b) = (self.0, other.0);
+            MaskOf(each!(_mm256_cmp_pd::<PREDICATE>(a, b)))
         }
     }
 
     macro_rules! binary {
         ($trait:ident, $method:ident, $intrinsic:ident) => {
-            impl $trait for F64x16 {
-                type Output = F64x16;
+            impl<const R: usize> $trait for F64s<R> {
+                type Output = F64s<R>;
                 #[inline(always)]
-                fn $method(self, rhs: F64x16) -> F64x16 {
+                fn $method(self, rhs: F64s<R>) -> F64s<R> {
                     let (a, b) = (self.0, rhs.0);
-                    // SAFETY: see the module documentation.
-                    F64x16(unsafe { each!($intrinsic(a, b)) })
+                    F64s(each!($intrinsic(a, b)))
                 }
             }
-            impl $trait<f64> for F64x16 {
-                type Output = F64x16;
+            impl<const R: usize> $trait<f64> for F64s<R> {
+                type Output = F64s<R>;
                 #[inline(always)]
-                fn $method(self, rhs: f64) -> F64x16 {
-                    self.$method(F64x16::splat(rhs))
+                fn $method(self, rhs: f64) -> F64s<R> {
+                    self.$method(F64s::splat_bits(rhs))
                 }
             }
         };
@@ -933,27 +945,26 @@ pub(crate) mod avx2 {
     binary!(Mul, mul, _mm256_mul_pd);
     binary!(Div, div, _mm256_div_pd);
 
-    impl AddAssign for F64x16 {
+    impl<const R: usize> AddAssign for F64s<R> {
         #[inline(always)]
-        fn add_assign(&mut self, rhs: F64x16) {
+        fn add_assign(&mut self, rhs: F64s<R>) {
             *self = *self + rhs;
         }
     }
 
-    impl SubAssign for F64x16 {
+    impl<const R: usize> SubAssign for F64s<R> {
         #[inline(always)]
-        fn sub_assign(&mut self, rhs: F64x16) {
+        fn sub_assign(&mut self, rhs: F64s<R>) {
             *self = *self - rhs;
         }
     }
 
-    impl Neg for F64x16 {
-        type Output = F64x16;
+    impl<const R: usize> Neg for F64s<R> {
+        type Output = F64s<R>;
         #[inline(always)]
-        fn neg(self) -> F64x16 {
-            let (a, sign) = (self.0, F64x16::splat(-0.0).0);
-            // SAFETY: see the module documentation.
-            F64x16(unsafe { each!(_mm256_xor_pd(a, sign)) })
+        fn neg(self) -> F64s<R> {
+            let (a, sign) = (self.0, F64s::<R>::splat_bits(-0.0).0);
+            F64s(each!(_mm256_xor_pd(a, sign)))
         }
     }
 
@@ -967,82 +978,87 @@ pub(crate) mod avx2 {
         }
     }
 
-    impl Vector<16> for F64x16 {
-        type Mask = Mask16;
-        #[inline(always)]
-        fn splat(value: f64) -> Self {
-            // SAFETY: see the module documentation.
-            F64x16([unsafe { _mm256_set1_pd(value) }; 4])
-        }
-        #[inline(always)]
-        fn from_lanes(lanes: Lanes<16>) -> Self {
-            let p = lanes.0.as_ptr();
-            // SAFETY: see the module documentation; `p` points at 16 initialized f64 and the
-            // loads are unaligned loads of 4 each.
-            unsafe {
-                F64x16([
-                    _mm256_loadu_pd(p),
-                    _mm256_loadu_pd(p.add(4)),
-                    _mm256_loadu_pd(p.add(8)),
-                    _mm256_loadu_pd(p.add(12)),
-                ])
+    /// `Vector<$width>` for `F64s<$registers>` ($width = 4 · $registers).
+    macro_rules! vector {
+        ($registers:literal, $width:literal) => {
+            impl Vector<$width> for F64s<$registers> {
+                type Mask = MaskOf<$registers>;
+                #[inline(always)]
+                fn splat(value: f64) -> Self {
+                    F64s::splat_bits(value)
+                }
+                #[inline(always)]
+                fn from_lanes(lanes: Lanes<$width>) -> Self {
+                    const R: usize = $registers;
+                    let p = lanes.0.as_ptr();
+                    let mut out = F64s::splat_bits(0.0);
+                    for r in 0..R {
+                        // SAFETY: see the module documentation; `p` points at 4R initialized
+                        // f64 and each load is an unaligned load of 4.
+                        out.0[r] = unsafe { _mm256_loadu_pd(p.add(4 * r)) };
+                    }
+                    out
+                }
+                #[inline(always)]
+                fn to_lanes(self) -> Lanes<$width> {
+                    const R: usize = $registers;
+                    let mut out = [0.0; $width];
+                    let p = out.as_mut_ptr();
+                    for r in 0..R {
+                        // SAFETY: see the module documentation; `p` points at 4R writable f64.
+                        unsafe { _mm256_storeu_pd(p.add(4 * r), self.0[r]) };
+                    }
+                    Lanes(out)
+                }
+                #[inline(always)]
+                fn sqrt(self) -> Self {
+                    const R: usize = $registers;
+                    let a = self.0;
+                    F64s(each!(_mm256_sqrt_pd(a)))
+                }
+                #[inline(always)]
+                fn abs(self) -> Self {
+                    const R: usize = $registers;
+                    let (a, magnitude) = (
+                        self.0,
+                        F64s::<R>::splat_bits(f64::from_bits(!(1u64 << 63))).0,
+                    );
+                    F64s(each!(_mm256_and_pd(a, magnitude)))
+                }
+                #[inline(always)]
+                fn lt(self, other: Self) -> Self::Mask {
+                    self.compare::<_CMP_LT_OQ>(other)
+                }
+                #[inline(always)]
+                fn le(self, other: Self) -> Self::Mask {
+                    self.compare::<_CMP_LE_OQ>(other)
+                }
+                #[inline(always)]
+                fn equals(self, other: Self) -> Self::Mask {
+                    self.compare::<_CMP_EQ_OQ>(other)
+                }
+                #[inline(always)]
+                fn is_finite(self) -> Self::Mask {
+                    // |x| < ∞ is false for ±∞ and (ordered comparison) for NaN: f64::is_finite.
+                    self.abs().lt(F64s::splat_bits(f64::INFINITY))
+                }
+                #[inline(always)]
+                fn select(mask: Self::Mask, yes: Self, no: Self) -> Self {
+                    const R: usize = $registers;
+                    let (m, y, n) = (mask.0, yes.0, no.0);
+                    F64s(each!(_mm256_blendv_pd(n, y, m)))
+                }
+                #[inline(always)]
+                fn power_of_two(k: Self) -> Self {
+                    const R: usize = $registers;
+                    let (k, shift) = (k.0, F64s::<R>::splat_bits(super::POWER_OF_TWO_SHIFT).0);
+                    F64s(each!(power_of_two(k, shift)))
+                }
             }
-        }
-        #[inline(always)]
-        fn to_lanes(self) -> Lanes<16> {
-            let mut out = [0.0; 16];
-            let p = out.as_mut_ptr();
-            // SAFETY: see the module documentation; `p` points at 16 writable f64.
-            unsafe {
-                _mm256_storeu_pd(p, self.0[0]);
-                _mm256_storeu_pd(p.add(4), self.0[1]);
-                _mm256_storeu_pd(p.add(8), self.0[2]);
-                _mm256_storeu_pd(p.add(12), self.0[3]);
-            }
-            Lanes(out)
-        }
-        #[inline(always)]
-        fn sqrt(self) -> Self {
-            let a = self.0;
-            // SAFETY: see the module documentation.
-            F64x16(unsafe { each!(_mm256_sqrt_pd(a)) })
-        }
-        #[inline(always)]
-        fn abs(self) -> Self {
-            let (a, magnitude) = (self.0, F64x16::splat(f64::from_bits(!(1u64 << 63))).0);
-            // SAFETY: see the module documentation.
-            F64x16(unsafe { each!(_mm256_and_pd(a, magnitude)) })
-        }
-        #[inline(always)]
-        fn lt(self, other: Self) -> Mask16 {
-            self.compare::<_CMP_LT_OQ>(other)
-        }
-        #[inline(always)]
-        fn le(self, other: Self) -> Mask16 {
-            self.compare::<_CMP_LE_OQ>(other)
-        }
-        #[inline(always)]
-        fn equals(self, other: Self) -> Mask16 {
-            self.compare::<_CMP_EQ_OQ>(other)
-        }
-        #[inline(always)]
-        fn is_finite(self) -> Mask16 {
-            // |x| < ∞ is false for ±∞ and (ordered comparison) for NaN: f64::is_finite.
-            self.abs().lt(F64x16::splat(f64::INFINITY))
-        }
-        #[inline(always)]
-        fn select(mask: Mask16, yes: Self, no: Self) -> Self {
-            let (m, y, n) = (mask.0, yes.0, no.0);
-            // SAFETY: see the module documentation.
-            F64x16(unsafe { each!(_mm256_blendv_pd(n, y, m)) })
-        }
-        #[inline(always)]
-        fn power_of_two(k: Self) -> Self {
-            let (k, shift) = (k.0, F64x16::splat(super::POWER_OF_TWO_SHIFT).0);
-            // SAFETY: see the module documentation.
-            F64x16(unsafe { each!(power_of_two(k, shift)) })
-        }
+        };
     }
+
+    vector!(2, 8);
 }
 
 /// The instruction sets the lock-step kernel is compiled for, chosen at run time. Every set
