@@ -18,7 +18,7 @@ use crate::exact::{DecodeError, ExactMoments, take_u64};
 use crate::integrate::{IntegrationError, StateSpan, solve};
 use crate::lanes::{InstructionSet, Lanes, Mask, Vector};
 #[cfg(target_arch = "x86_64")]
-use crate::lanes::{avx2, avx512};
+use crate::lanes::{avx, avx512};
 use crate::process::{
     CoupledProcess, LaneProcess, OrnsteinUhlenbeck, Process, ProcessError, presimulate,
 };
@@ -529,12 +529,14 @@ impl MonteCarlo {
         avx512::F64x16
     );
     instruction_set_kernel!(
-        /// The portable lanes compiled for AVX: the compiler keeps them in 256-bit registers
-        /// and, as everywhere (see [`crate::lanes`]), never fuses two operations into one, so
-        /// the numbers are the portable ones.
+        /// The AVX2 kernel's lanes compiled for AVX alone (CPUs of 2011–2013): the same
+        /// arithmetic; the noise generator's integer vectors are then 128 bits wide. One
+        /// thread, Zen 3, 32 × 250 s: OU 3.28–3.32·10⁷ sample-steps/s and CP 2.87–2.95·10⁷,
+        /// where the portable lanes compiled for AVX ran 2.61–2.71·10⁷ and 2.19–2.59·10⁷.
         run_exponential_avx,
         "avx",
-        Lanes<BATCH_LANES>
+        avx::F64x8,
+        8
     );
     instruction_set_kernel!(
         /// The kernel on AVX2 registers, 8 lanes at a time: a value of 8 lanes fills two of the
@@ -545,7 +547,7 @@ impl MonteCarlo {
         /// bookkeeping is per batch); 4 lanes, 2.5·10⁷, lose to both.
         run_exponential_avx2,
         "avx2,fma",
-        avx2::F64x8,
+        avx::F64x8,
         8
     );
 

@@ -802,21 +802,23 @@ pub(crate) mod avx512 {
     }
 }
 
-/// Lanes in AVX2 registers, for the lock-step kernel on x86-64 CPUs with AVX2 but without
-/// AVX-512 (most desktops and laptops). [`F64s`](avx2::F64s) holds 4R lanes in R registers;
-/// the kernel runs [`F64x8`](avx2::F64x8), 8 lanes in two (the AVX2 kernel's documentation in
-/// the ensemble gives the measurements behind that width).
+/// Lanes in 256-bit AVX registers, for the lock-step kernel on x86-64 CPUs without AVX-512
+/// (most desktops and laptops): the AVX2 and the AVX kernels both run this type, compiled for
+/// their set. [`F64s`](avx::F64s) holds 4R lanes in R registers; the kernels run
+/// [`F64x8`](avx::F64x8), 8 lanes in two (the AVX2 kernel's documentation in the ensemble gives
+/// the measurements behind that width).
 ///
 /// Every operation is the AVX instruction for the same IEEE-754 operation [`Lanes`] does per
 /// lane (no fused multiply–add: it would round once where [`Lanes`] rounds twice), so results
 /// are identical to the portable and AVX-512 paths.
 ///
-/// Soundness: values of [`F64s`](avx2::F64s) execute AVX and AVX2 instructions when created and
-/// used. The type is crate-private and only used by code the ensemble runs after checking at run
-/// time that the CPU has AVX2 ([`InstructionSet::Avx2`]); that check is what makes the `unsafe`
-/// intrinsic calls here sound.
+/// Soundness: values of [`F64s`](avx::F64s) execute AVX instructions (and SSE2's, which every
+/// x86-64 CPU has) when created and used. The type is crate-private and only used by code the
+/// ensemble runs after checking at run time that the CPU has AVX ([`InstructionSet::Avx`], which
+/// [`InstructionSet::Avx2`] implies); that check is what makes the `unsafe` intrinsic calls here
+/// sound.
 #[cfg(target_arch = "x86_64")]
-pub(crate) mod avx2 {
+pub(crate) mod avx {
     use super::{LaneMask, Lanes, Vector};
     use std::arch::x86_64::*;
     use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
@@ -834,7 +836,7 @@ pub(crate) mod avx2 {
     pub(crate) struct MaskOf<const R: usize>([__m256d; R]);
 
     /// `$f` applied to each of the `R` registers of its operands (a loop the compiler unrolls,
-    /// not a closure: everything here must inline into the AVX2 kernel, see [`super::horner`]).
+    /// not a closure: everything here must inline into the kernels, see [`super::horner`]).
     macro_rules! each {
         ($f:ident$(::<$p:ident>)?($($a:ident),+)) => {{
             // SAFETY: see the module documentation.
@@ -973,8 +975,15 @@ pub(crate) mod avx2 {
     unsafe fn power_of_two(k: __m256d, shift: __m256d) -> __m256d {
         // SAFETY: see the module documentation.
         unsafe {
+            // AVX has no 256-bit integer shift: the two 128-bit halves are shifted by SSE2's.
+            // eˣ, its only user, is off the kernel's common path.
             let biased = _mm256_castpd_si256(_mm256_add_pd(k, shift));
-            _mm256_castsi256_pd(_mm256_slli_epi64::<52>(biased))
+            let low = _mm_slli_epi64::<52>(_mm256_castsi256_si128(biased));
+            let high = _mm_slli_epi64::<52>(_mm256_extractf128_si256::<1>(biased));
+            _mm256_castsi256_pd(_mm256_insertf128_si256::<1>(
+                _mm256_castsi128_si256(low),
+                high,
+            ))
         }
     }
 
@@ -1067,11 +1076,11 @@ pub(crate) mod avx2 {
 pub enum InstructionSet {
     /// AVX-512 F, DQ, VL and BW: 16 lanes in two registers.
     Avx512,
-    /// AVX2 (with FMA, which the kernel does not use for its numbers): 16 lanes in four
+    /// AVX2 (with FMA, which the kernel does not use for its numbers): 8 lanes in two
     /// registers.
     Avx2,
     /// AVX without AVX2 (Sandy Bridge and Ivy Bridge, 2011–2013, still in older clusters): the
-    /// portable [`Lanes`] compiled for AVX, which the compiler puts in 256-bit registers.
+    /// AVX2 kernel's 8 lanes in two registers, with 128-bit integer vectors.
     Avx,
     /// Whatever the build targets (SSE2 on x86-64, NEON on aarch64): [`Lanes`].
     Portable,
