@@ -601,6 +601,10 @@ fn join_key(parent: &str, field: &str) -> String {
     }
 }
 
+/// The largest `resources.memory_limit`, 1 PiB: the guard it sets must keep every buffer a run
+/// reserves far below what an allocation can address.
+const MAX_MEMORY_LIMIT: f64 = 1_125_899_906_842_624.0;
+
 /// Reads one quantity; `default_unit` applies to plain numbers.
 fn quantity(
     key: &str,
@@ -1074,6 +1078,16 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
             ),
         });
     }
+    let steps = sto_duration / dt;
+    if steps > crate::rng::NORMALS_PER_STREAM as f64 {
+        return Err(ConfigError::Range {
+            key: "stochastic.dt".to_string(),
+            value: format_value(dt, "s"),
+            range: format!(
+                "must give at most 2^33 steps over stochastic.duration = {sto_duration} s                  (the normals a sample's noise stream holds; this is {steps:.3e} steps)"
+            ),
+        });
+    }
     // The SDE takes whole steps: a duration or output interval that is not a whole number of
     // steps would silently change the run's length or sampling.
     for (key, value) in [
@@ -1134,13 +1148,19 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
         });
     }
 
-    let resources = Resources {
-        memory_limit: pos(
-            "resources.memory_limit",
-            &raw.resources.memory_limit,
-            D::Memory,
-        )?,
-    };
+    let memory_limit = pos(
+        "resources.memory_limit",
+        &raw.resources.memory_limit,
+        D::Memory,
+    )?;
+    if memory_limit > MAX_MEMORY_LIMIT {
+        return Err(ConfigError::Range {
+            key: "resources.memory_limit".into(),
+            value: format_value(memory_limit, "B"),
+            range: format!("(0, {MAX_MEMORY_LIMIT} B] (1 PiB)"),
+        });
+    }
+    let resources = Resources { memory_limit };
 
     let top_drive = top_drive_settings(&raw.top_drive)?;
 
@@ -1426,6 +1446,12 @@ mod tests {
                 "Eq (4.25)",
             ),
             ("[stochastic]\ndt = 0".to_string(), "stochastic.dt", "> 0"),
+            (
+                "[stochastic]\ndt = \"1e-9 s\"\nduration = \"10 s\"\noutput_interval = \"10 s\""
+                    .to_string(),
+                "stochastic.dt",
+                "at most 2^33 steps",
+            ),
             (
                 "[model]\ntorsional_modes = 200".to_string(),
                 "model.torsional_modes",

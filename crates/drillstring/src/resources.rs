@@ -166,5 +166,12 @@ mod tests {
         assert!(check_simulation(&Case::from_toml(short).unwrap()).is_err());
         let raised = format!("{short}[resources]\nmemory_limit = \"16 GiB\"");
         assert!(check_simulation(&Case::from_toml(&raised).unwrap()).is_ok());
+        // The guard cannot be switched off: a limit above 1 PiB (or infinite in SI units) is
+        // bad input, not a licence to reserve 10²¹ bytes.
+        for limit in ["\"1e30 B\"", "\"1e300 GiB\"", "\"2000000 GiB\""] {
+            let toml = format!("[resources]\nmemory_limit = {limit}");
+            let err = Case::from_toml(&toml).unwrap_err().to_string();
+            assert!(err.contains("resources.memory_limit"), "{limit}: {err}");
+        }
     }
 }

@@ -37,6 +37,10 @@ pub fn philox4x32_10_lanes<const L: usize>(counter: [[u32; L]; 4], key: [u32; 2]
     out.map(|word| word.map(|w| w as u32))
 }
 
+/// The standard normals one `(seed, sample, stream)` holds: 2³² Philox blocks of two. A run
+/// that would draw more is refused before it starts (the generators panic rather than repeat).
+pub const NORMALS_PER_STREAM: u64 = 1 << 33;
+
 /// The low 32 bits of a `u64`.
 const LOW_HALF: u64 = 0xFFFF_FFFF;
 

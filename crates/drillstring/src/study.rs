@@ -130,6 +130,9 @@ pub enum StudyError {
     /// A study with no axes or an axis with no values.
     #[error("the grid is empty: {0}")]
     EmptyGrid(String),
+    /// A study with more points than [`MAX_STUDY_POINTS`].
+    #[error("the grid is too large: {0}")]
+    TooManyPoints(String),
     /// Axes combined element by element whose lengths differ.
     #[error(
         "`{key}` has {len} values but `{first}` has {expected}; paired values need equal counts"
@@ -199,6 +202,9 @@ pub fn parse_grid(spec: &str) -> Result<Vec<f64>, StudyError> {
                 1 if start != end => Err(err(
                     "one point cannot span two different ends; use a single value".into(),
                 )),
+                n if n > MAX_STUDY_POINTS => Err(err(format!(
+                    "count {n} is above the {MAX_STUDY_POINTS} points a study may have"
+                ))),
                 n => Ok(linspace(start, end, n)),
             }
         }
@@ -208,6 +214,11 @@ pub fn parse_grid(spec: &str) -> Result<Vec<f64>, StudyError> {
         )),
     }
 }
+
+/// The most points a study (an axis, or the product of its axes) may have: each point is a
+/// whole run, so a larger count is a typo (an extra zero or two), refused before anything is
+/// allocated or run.
+pub const MAX_STUDY_POINTS: usize = 100_000;
 
 /// `n` points from `lo` to `hi` inclusive (`lo` alone when `n` is 1).
 pub fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
@@ -365,6 +376,22 @@ impl Study {
                 )));
             };
             set_key(&mut base.clone(), &axis.key, first.clone())?;
+        }
+        if combination == Combination::Product {
+            let points = axes.iter().try_fold(1_usize, |n, a| {
+                n.checked_mul(a.values.len())
+                    .filter(|&n| n <= MAX_STUDY_POINTS)
+            });
+            if points.is_none() {
+                let counts: Vec<String> = axes
+                    .iter()
+                    .map(|a| format!("{} × `{}`", a.values.len(), a.key))
+                    .collect();
+                return Err(StudyError::TooManyPoints(format!(
+                    "{} is above the {MAX_STUDY_POINTS} points a study may have",
+                    counts.join(" · ")
+                )));
+            }
         }
         if combination == Combination::Zip {
             let first = &axes[0];
@@ -757,6 +784,12 @@ mod tests {
             Err(StudyError::EmptyGrid(_))
         ));
         assert!(matches!(parse_grid(""), Err(StudyError::EmptyGrid(_))));
+        // A count with extra zeros is refused before anything is allocated.
+        for huge in ["60:120:100001", "60:120:18446744073709551615"] {
+            let err = parse_grid(huge).unwrap_err();
+            assert!(err.to_string().contains("100000 points"), "{err}");
+        }
+        assert_eq!(parse_grid("0:1:100000").unwrap().len(), MAX_STUDY_POINTS);
         for bad in ["60:120", "a,b", "60:120:x", "60:120:2.5", "1:2:1", "inf"] {
             assert!(
                 matches!(parse_grid(bad), Err(StudyError::Spec { .. })),
@@ -915,6 +948,29 @@ mod tests {
         assert!(matches!(err, StudyError::Point { index: 1, .. }), "{err}");
         assert!(err.to_string().contains("stochastic.ou.b2"), "{err}");
         assert!(Study::new(base(), vec![], Combination::Product).is_err());
+        // Axes whose product is above the limit (here it overflows usize on 64 bits) are
+        // refused, naming each axis' count.
+        let wide = linspace(0.0, 1.0, 65_536);
+        let keys = [
+            "damping.alpha",
+            "damping.beta",
+            "operation.weight_on_bit",
+            "operation.top_speed",
+        ];
+        let axes: Vec<Axis> = keys.iter().map(|key| Axis::numbers(key, &wide)).collect();
+        let err = Study::new(base(), axes, Combination::Product).unwrap_err();
+        assert!(matches!(err, StudyError::TooManyPoints(_)), "{err}");
+        assert!(err.to_string().contains("65536 × `damping.beta`"), "{err}");
+        let err = Study::new(
+            base(),
+            vec![
+                Axis::numbers("damping.alpha", &linspace(0.0, 1.0, 400)),
+                Axis::numbers("damping.beta", &linspace(0.0, 1.0, 400)),
+            ],
+            Combination::Product,
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("100000 points"), "{err}");
         assert!(
             Study::new(
                 base(),

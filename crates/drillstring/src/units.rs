@@ -246,7 +246,7 @@ pub fn parse_quantity(
     }
     let unit = unit.trim();
     let unit = if unit.is_empty() { default_unit } else { unit };
-    Ok(value
+    let si = value
         * unit_factor(unit, dimension).ok_or_else(|| UnitError {
             text: text.to_string(),
             reason: format!(
@@ -254,12 +254,19 @@ pub fn parse_quantity(
                 dimension_noun(dimension),
                 dimension.accepted()
             ),
-        })?)
+        })?;
+    if !si.is_finite() {
+        return Err(UnitError {
+            text: text.to_string(),
+            reason: "the value is too large to represent in SI units".to_string(),
+        });
+    }
+    Ok(si)
 }
 
 /// Converts a plain number given in `unit` (a symbol of `dimension`, or its SI symbol) to SI.
 pub fn convert(value: f64, dimension: Dimension, unit: &str) -> Result<f64, UnitError> {
-    unit_factor(unit, dimension)
+    let si = unit_factor(unit, dimension)
         .map(|f| value * f)
         .ok_or_else(|| UnitError {
             text: value.to_string(),
@@ -267,7 +274,14 @@ pub fn convert(value: f64, dimension: Dimension, unit: &str) -> Result<f64, Unit
                 "unknown unit \"{unit}\" for a {}",
                 dimension_noun(dimension)
             ),
-        })
+        })?;
+    if !si.is_finite() {
+        return Err(UnitError {
+            text: format!("{value} {unit}"),
+            reason: "the value is too large to represent in SI units".to_string(),
+        });
+    }
+    Ok(si)
 }
 
 /// An exponent marker is an 'e' followed by a digit or a sign and a digit, after a digit.
@@ -365,5 +379,12 @@ mod tests {
         let err = parse_quantity("fast", Dimension::AngularSpeed, "rpm").unwrap_err();
         assert!(err.to_string().contains("expected a number"), "{err}");
         assert!(parse_quantity("1e999", Dimension::Length, "m").is_err());
+        // Finite as written, infinite in SI units.
+        for text in ["1e300 GiB", "1e308"] {
+            let err = parse_quantity(text, Dimension::Memory, "GiB").unwrap_err();
+            assert!(err.to_string().contains("too large"), "{err}");
+        }
+        let err = convert(1e308, Dimension::AngularSpeed, "rev/s").unwrap_err();
+        assert!(err.to_string().contains("too large"), "{err}");
     }
 }

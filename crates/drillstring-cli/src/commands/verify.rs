@@ -2,7 +2,7 @@
 //! versus Stratonovich, OU moments and spectrum, E[A4] = a4m) and the step-size convergence of
 //! the default scheme on the drill-string case, as a table or JSON.
 
-use crate::input::CaseArgs;
+use crate::input::{BadInput, CaseArgs};
 use crate::output::{OutputDir, SUMMARY, print_json, write_json};
 use anyhow::{Result, bail};
 use clap::Args;
@@ -61,6 +61,27 @@ pub struct VerifyReport {
 const FACTORS: [u32; 5] = [16, 8, 4, 2, 1];
 const FINEST_DT: f64 = 1.25e-4;
 
+/// Refuses `--samples` and `--duration` that the step-size study cannot run: the samples must
+/// fit the case's memory limit, and the reference run (Δ = 1.25·10⁻⁴ s) must take whole steps
+/// within a noise stream.
+fn check_study_flags(case: &Case, args: &VerifyArgs) -> Result<()> {
+    if args.samples == 0 {
+        return Err(BadInput("--samples 0: must be ≥ 1".into()).into());
+    }
+    let longest = drillstring::rng::NORMALS_PER_STREAM as f64 * FINEST_DT;
+    if !(args.duration > 0.0 && args.duration <= longest) {
+        return Err(BadInput(format!(
+            "--duration {}: must lie in (0, {longest:.4e}] s (at most 2^33 steps of {FINEST_DT} s)",
+            args.duration
+        ))
+        .into());
+    }
+    let mut study = case.clone();
+    study.stochastic.duration = args.duration;
+    drillstring::resources::check_ensemble(&study, args.samples)?;
+    Ok(())
+}
+
 /// Runs the command.
 pub fn run(args: &VerifyArgs) -> Result<()> {
     let out = args
@@ -69,6 +90,7 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
         .map(|dir| OutputDir::prepare(dir, "verify", args.force))
         .transpose()?;
     let case = Case::from_table(args.case.table()?)?;
+    check_study_flags(&case, args)?;
     let checks = run_all(args.seed);
     let mc = MonteCarlo::new(&case, &case.stochastic.ou)?;
     let rows = step_convergence(
@@ -159,7 +181,6 @@ fn step_table(report: &VerifyReport, args: &VerifyArgs) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::input::CaseArgs;
 
     #[test]
     fn the_step_table_says_its_means_are_over_completed_samples() {
@@ -188,5 +209,36 @@ mod tests {
         let text = step_table(&report, &args);
         assert!(text.contains("mean S_ss* (%)"), "{text}");
         assert!(text.contains("* over the samples that completed"), "{text}");
+    }
+
+    #[test]
+    fn study_flags_out_of_range_are_bad_input_naming_the_flag() {
+        let case = Case::default();
+        let args = |samples, duration| VerifyArgs {
+            case: CaseArgs::default(),
+            seed: 1,
+            samples,
+            duration,
+            json: false,
+            out: None,
+            force: false,
+        };
+        assert!(check_study_flags(&case, &args(8, 50.0)).is_ok());
+        for (samples, duration, flag) in [
+            (0, 50.0, "--samples"),
+            (8, 0.0, "--duration"),
+            (8, -1.0, "--duration"),
+            (8, f64::NAN, "--duration"),
+            (8, f64::INFINITY, "--duration"),
+            (8, 2e6, "--duration"),
+        ] {
+            let err = check_study_flags(&case, &args(samples, duration)).unwrap_err();
+            assert!(crate::input::is_bad_input(&err), "{err}");
+            assert!(err.to_string().contains(flag), "{err}");
+        }
+        // More samples than the memory limit holds: refused before anything is allocated.
+        let err = check_study_flags(&case, &args(u64::MAX, 50.0)).unwrap_err();
+        assert!(crate::input::is_bad_input(&err), "{err}");
+        assert!(err.to_string().contains("resources.memory_limit"), "{err}");
     }
 }
