@@ -228,6 +228,20 @@ pub fn decode_sample(bytes: &mut &[u8]) -> Result<SampleResult, DecodeError> {
         torque_on_bit: signal()?,
         cutting_coefficient: signal()?,
     };
+    // A run records the four signals together; the statistics index them by the first's length.
+    let len = trace.bit_speed.len();
+    for other in [
+        &trace.bit_axial_speed,
+        &trace.torque_on_bit,
+        &trace.cutting_coefficient,
+    ] {
+        if other.len() != len {
+            return Err(DecodeError::Invalid {
+                field: "trace length (the four signals of a sample differ)",
+                value: other.len() as u64,
+            });
+        }
+    }
     let [
         severity,
         min_w,
@@ -378,6 +392,13 @@ pub fn read_part(path: &Path, each: &mut dyn FnMut(&mut SampleResult) -> bool) -
     if &magic != PART_MAGIC {
         return Err(BadInput(format!("{shown}: not a drillstring part file")).into());
     }
+    // A record cannot be longer than the file: an untrusted length is checked before the
+    // buffer is sized for it.
+    let file_len = file
+        .get_ref()
+        .metadata()
+        .map_err(|e| BadInput(format!("{shown}: {e}")))?
+        .len();
     let mut samples = Vec::new();
     let mut buffer = Vec::new();
     loop {
@@ -388,6 +409,12 @@ pub fn read_part(path: &Path, each: &mut dyn FnMut(&mut SampleResult) -> bool) -
             ))
         })?;
         let len = u64::from_le_bytes(head[1..].try_into().unwrap_or([0; 8]));
+        if len > file_len {
+            return Err(BadInput(format!(
+                "{shown}: corrupt part file: a record of {len} bytes in a file of {file_len}"
+            ))
+            .into());
+        }
         buffer.resize(len as usize, 0);
         file.read_exact(&mut buffer)
             .map_err(|_| BadInput(format!("{shown}: truncated record")))?;
@@ -485,9 +512,9 @@ mod tests {
             initial_process_value: -0.1,
             trace: Trace {
                 bit_speed: vec![1.0, 2.5],
-                bit_axial_speed: vec![],
-                torque_on_bit: vec![f32::MIN_POSITIVE],
-                cutting_coefficient: vec![9.5e6],
+                bit_axial_speed: vec![0.0, -0.0],
+                torque_on_bit: vec![f32::MIN_POSITIVE, 3.0],
+                cutting_coefficient: vec![9.5e6, 1.0],
             },
         };
         let mut bytes = Vec::new();
@@ -502,10 +529,33 @@ mod tests {
             },
             SampleResult {
                 max_bit_speed: 0.0,
-                ..sample
+                ..sample.clone()
             }
         );
         assert!(decode_sample(&mut &bytes[..bytes.len() - 2]).is_err());
         assert_eq!(case_hash("a"), "af63dc4c8601ec8c");
+        // The four signals of a sample have one length: a record where they differ is corrupt
+        // (the statistics would index past the shorter ones).
+        let mut uneven = sample.clone();
+        uneven.trace.bit_axial_speed.pop();
+        let mut bytes = Vec::new();
+        encode_sample(&uneven, &mut bytes);
+        let err = decode_sample(&mut bytes.as_slice()).unwrap_err();
+        assert!(err.to_string().contains("trace length"), "{err}");
+    }
+
+    #[test]
+    fn a_record_longer_than_its_file_is_bad_input_not_an_allocation() {
+        let dir = std::env::temp_dir().join(format!("drillstring-part-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("part-ou.bin");
+        let mut bytes = PART_MAGIC.to_vec();
+        bytes.push(SAMPLE_RECORD);
+        bytes.extend_from_slice(&u64::MAX.to_le_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        let err = read_part(&path, &mut |_| true).unwrap_err();
+        assert!(crate::input::is_bad_input(&err), "{err}");
+        assert!(err.to_string().contains("corrupt part file"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -193,6 +193,24 @@ fn merge_refuses_shards_that_do_not_belong_together() {
     let (code, err) = drillstring(&["merge", &dirs[0], &dirs[1], &dirs[2], "--out", out]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("version"), "{err}");
+    // A range that runs backwards or past the run's items is refused, not subtracted.
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["range"] = serde_json::json!([26, 13]);
+    std::fs::write(&manifest, v.to_string()).unwrap();
+    let (code, err) = drillstring(&["merge", &dirs[0], &dirs[1], "--partial", "--out", out]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("range [26, 13) is not within"), "{err}");
+    // A part file whose record claims more bytes than the file has is corrupt input.
+    std::fs::write(&manifest, &text).unwrap();
+    let part = Path::new(&dirs[1]).join("part-ou.bin");
+    let mut bytes = std::fs::read(&part).unwrap();
+    bytes.truncate(8);
+    bytes.push(1);
+    bytes.extend_from_slice(&u64::MAX.to_le_bytes());
+    std::fs::write(&part, bytes).unwrap();
+    let (code, err) = drillstring(&["merge", &dirs[0], &dirs[1], &dirs[2], "--out", out]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("corrupt part file"), "{err}");
     let _ = std::fs::remove_dir_all(&root);
 }
 

@@ -1315,7 +1315,21 @@ impl EnsembleSketch {
         }
     }
 
-    /// Adds another reduction of the same ensemble's other samples.
+    /// Whether `other` reduces the same outputs as this one (capacity, output times, spectral
+    /// segments, frequencies), so that [`EnsembleSketch::merge`] is defined: the check a merge
+    /// of reductions read from files makes first.
+    pub fn matches(&self, other: &EnsembleSketch) -> bool {
+        let spectra = self.psd_frequency_hz.is_empty()
+            || other.psd_frequency_hz.is_empty()
+            || self.psd_frequency_hz == other.psd_frequency_hz;
+        self.capacity == other.capacity
+            && self.len == other.len
+            && self.segment == other.segment
+            && self.fs.to_bits() == other.fs.to_bits()
+            && spectra
+    }
+
+    /// Adds another reduction of the same ensemble's other samples ([`EnsembleSketch::matches`]).
     pub fn merge(&mut self, other: &EnsembleSketch) {
         for (s, o) in self.signals.iter_mut().zip(&other.signals) {
             s.merge(o);
@@ -1376,6 +1390,25 @@ impl EnsembleSketch {
         let mut parts = Vec::with_capacity(6);
         for _ in 0..6 {
             parts.push(EnvelopeSketch::decode(bytes)?);
+        }
+        // The envelopes must be the ones `new` and `push` make: a signal's envelope has a point
+        // per output time, a spectrum's none (no sample yet) or one per frequency, and every
+        // sketch has the reduction's capacity (merging sketches of two capacities is undefined).
+        for (k, e) in parts.iter().enumerate() {
+            let points = e.moments.len() as u64;
+            let expected = if k < 4 { len as u64 } else { bins };
+            if points != expected && !(k >= 4 && points == 0) {
+                return Err(DecodeError::Invalid {
+                    field: "envelope points",
+                    value: points,
+                });
+            }
+            if let Some(q) = e.quantiles.iter().find(|q| q.capacity() != capacity) {
+                return Err(DecodeError::Invalid {
+                    field: "sketch capacity (differs from the reduction's)",
+                    value: q.capacity() as u64,
+                });
+            }
         }
         let mut parts = parts.into_iter();
         let mut next = || parts.next().unwrap_or_default();
@@ -1902,6 +1935,29 @@ mod tests {
                 sketch.rank_error_bound()
             );
         }
+    }
+
+    #[test]
+    fn sketches_of_other_outputs_or_capacities_are_refused_not_merged() {
+        let mc = study("[stochastic]\nduration = 10\nwarmup = 50", "ou");
+        let time = mc.output_times();
+        let samples = run_samples(&mc, 0..2, &|| {});
+        let reduce = |time: &[f64], capacity| {
+            let mut sketch = EnsembleSketch::new(time, capacity);
+            samples.iter().for_each(|s| sketch.push(s));
+            sketch
+        };
+        let base = reduce(&time, 8);
+        assert!(base.matches(&reduce(&time, 8)));
+        assert!(!base.matches(&reduce(&time, 16)));
+        assert!(!base.matches(&EnsembleSketch::new(&time[..time.len() - 1], 8)));
+        // Inside one file: a sketch whose capacity is not the reduction's is corrupt. The
+        // reduction's capacity is its first word; its sketches keep 8.
+        let mut bytes = Vec::new();
+        base.encode(&mut bytes);
+        bytes[..8].copy_from_slice(&16_u64.to_le_bytes());
+        let err = EnsembleSketch::decode(&mut bytes.as_slice()).unwrap_err();
+        assert!(err.to_string().contains("sketch capacity"), "{err}");
     }
 
     #[test]

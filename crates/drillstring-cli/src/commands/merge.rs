@@ -68,6 +68,15 @@ fn check_shards(dirs: &[PathBuf], partial: bool) -> Result<(Vec<Shard>, Missing)
             ))
             .into());
         }
+        let (start, end) = manifest.range;
+        if start > end || end > manifest.items {
+            return Err(BadInput(format!(
+                "shard {}: range [{start}, {end}) is not within the run's {} items",
+                dir.display(),
+                manifest.items
+            ))
+            .into());
+        }
         shards.push(Shard {
             dir: dir.clone(),
             manifest,
@@ -220,6 +229,13 @@ fn merge_mc(args: &MergeArgs, shards: &[Shard], missing: Missing) -> Result<()> 
                 })?;
                 if let Some(part_sketch) = part.sketch.take() {
                     match &mut sketch {
+                        Some(total) if !total.matches(&part_sketch) => {
+                            return Err(BadInput(format!(
+                                "{}: its envelope sketch does not match the first shard's                                  (capacity, output times or spectra differ)",
+                                s.dir.display()
+                            ))
+                            .into());
+                        }
                         Some(total) => total.merge(&part_sketch),
                         None => sketch = Some(part_sketch),
                     }
