@@ -129,13 +129,30 @@ impl OutputDir {
         let Ok(text) = std::fs::read_to_string(&path) else {
             return Ok(None);
         };
-        serde_json::from_str(&text).map(Some).map_err(|e| {
+        let marker: Marker = serde_json::from_str(&text).map_err(|e| {
             BadInput(format!(
                 "{} is not a drillstring marker ({e}); remove it or choose another folder",
                 path.display()
             ))
-            .into()
-        })
+        })?;
+        // `--force` removes the entries a marker lists: each must name an entry of this folder,
+        // never a path that leads out of it.
+        let mut names = marker.files.iter().map(|name| (name, Path::new(name)));
+        if let Some((name, _)) = names.find(|(_, p)| {
+            let mut parts = p.components();
+            !matches!(
+                (parts.next(), parts.next()),
+                (Some(std::path::Component::Normal(_)), None)
+            )
+        }) {
+            return Err(BadInput(format!(
+                "{} lists \"{name}\", which is not an entry of the folder; remove the marker or \
+                 choose another folder",
+                path.display()
+            ))
+            .into());
+        }
+        Ok(Some(marker))
     }
 
     fn write_marker(&self, files: &BTreeSet<String>) -> Result<()> {
@@ -366,6 +383,26 @@ mod tests {
         std::fs::remove_file(&marker).expect("unmark");
         let err = OutputDir::prepare(&root, "simulate", true).expect_err("not drillstring's");
         assert!(err.to_string().contains("notes.txt"), "{err}");
+        // A marker that lists a path out of the folder is refused, and nothing is removed.
+        let outside = temp_dir("out-outside");
+        std::fs::write(outside.join("keep.txt"), "keep").expect("outside file");
+        for name in [
+            outside.join("keep.txt").display().to_string(),
+            "../out-outside/keep.txt".to_string(),
+            "a/../../keep.txt".to_string(),
+            "..".to_string(),
+        ] {
+            let listed = serde_json::json!({"command": "modes", "files": [name]});
+            std::fs::write(&marker, listed.to_string()).expect("marker");
+            let err = OutputDir::prepare(&root, "simulate", true).expect_err("outside");
+            assert!(crate::input::is_bad_input(&err), "{err}");
+            assert!(
+                err.to_string().contains("not an entry of the folder"),
+                "{err}"
+            );
+        }
+        assert!(outside.join("keep.txt").exists());
+        let _ = std::fs::remove_dir_all(&outside);
         let _ = std::fs::remove_dir_all(&root);
     }
 
