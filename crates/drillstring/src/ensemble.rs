@@ -216,30 +216,15 @@ pub struct UnavailableInstructionSet {
 }
 
 /// A batch of the default scheme on lane type `$lanes`, compiled with the target features
-/// `$features` so that everything it inlines uses them; with `$width`, the batch runs as
-/// [`BATCH_LANES`]/`$width` batches of `$width` lanes one after the other (a lane's numbers do
-/// not depend on the width). Calling it is `unsafe`: the caller checks that the CPU has the
-/// features. x86-64 only.
+/// `$features` so that everything it inlines uses them. The batch runs as
+/// [`BATCH_LANES`]/`$width` batches of `$width` lanes one after the other (`$width` is
+/// [`BATCH_LANES`] unless given; a lane's numbers do not depend on it). Calling it is `unsafe`:
+/// the caller checks that the CPU has the features. x86-64 only.
 macro_rules! instruction_set_kernel {
     ($(#[$doc:meta])* $name:ident, $features:literal, $lanes:ty) => {
-        $(#[$doc])*
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = $features)]
-        fn $name<Law, P>(
-            &self,
-            law: &Law,
-            process: &P,
-            indices: [u64; BATCH_LANES],
-            run: &RunSpec,
-        ) -> [SampleResult; BATCH_LANES]
-        where
-            Law: BitRockLaw + LaneLaw + ?Sized,
-            P: Process + LaneProcess,
-        {
-            self.run_exponential_lanes::<_, _, BATCH_LANES, $lanes>(law, process, indices, run)
-        }
+        instruction_set_kernel!($(#[$doc])* $name, $features, $lanes, BATCH_LANES);
     };
-    ($(#[$doc:meta])* $name:ident, $features:literal, $lanes:ty, $width:literal) => {
+    ($(#[$doc:meta])* $name:ident, $features:literal, $lanes:ty, $width:expr) => {
         $(#[$doc])*
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $features)]
@@ -259,7 +244,7 @@ macro_rules! instruction_set_kernel {
                 let mut lanes = [0; $width];
                 lanes.copy_from_slice(part);
                 results.extend(
-                    self.run_exponential_lanes::<_, _, $width, $lanes>(law, process, lanes, run),
+                    self.run_exponential_lanes::<_, _, { $width }, $lanes>(law, process, lanes, run),
                 );
             }
             match results.try_into() {
