@@ -255,13 +255,7 @@ pub fn parse_quantity(
                 dimension.accepted()
             ),
         })?;
-    if !si.is_finite() {
-        return Err(UnitError {
-            text: text.to_string(),
-            reason: "the value is too large to represent in SI units".to_string(),
-        });
-    }
-    Ok(si)
+    finite_si(si, || text.to_string())
 }
 
 /// Converts a plain number given in `unit` (a symbol of `dimension`, or its SI symbol) to SI.
@@ -275,13 +269,19 @@ pub fn convert(value: f64, dimension: Dimension, unit: &str) -> Result<f64, Unit
                 dimension_noun(dimension)
             ),
         })?;
-    if !si.is_finite() {
-        return Err(UnitError {
-            text: format!("{value} {unit}"),
+    finite_si(si, || format!("{value} {unit}"))
+}
+
+/// `si`, or the error for a quantity finite as written whose SI value is not (`text` names it).
+fn finite_si(si: f64, text: impl FnOnce() -> String) -> Result<f64, UnitError> {
+    if si.is_finite() {
+        Ok(si)
+    } else {
+        Err(UnitError {
+            text: text(),
             reason: "the value is too large to represent in SI units".to_string(),
-        });
+        })
     }
-    Ok(si)
 }
 
 /// An exponent marker is an 'e' followed by a digit or a sign and a digit, after a digit.
