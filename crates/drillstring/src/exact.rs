@@ -22,6 +22,11 @@ const DIGITS: usize = 68;
 /// Additions after which carries are propagated, far below the 2³¹ an `i64` digit allows.
 const CARRY_EVERY: u32 = 1 << 30;
 
+/// The largest magnitude of a normalized top digit that decoding accepts. The top digit weighs
+/// 2¹⁰⁷⁰, so a sum of 2⁶⁴ values of `f64::MAX` puts about 2¹⁸ there; 2⁴⁰ leaves room to merge
+/// millions of such sums, and keeps negation and merging far from `i64` overflow.
+const TOP_DIGIT_BOUND: u64 = 1 << 40;
+
 /// Why encoded accumulator bytes could not be read back.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DecodeError {
@@ -247,7 +252,12 @@ impl ExactSum {
         sum.nans = take_u64(bytes)?;
         for (j, d) in sum.digits.iter_mut().enumerate() {
             let v = take_u64(bytes)? as i64;
-            if j < DIGITS - 1 && !(0..=DIGIT_MASK).contains(&v) {
+            let valid = if j < DIGITS - 1 {
+                (0..=DIGIT_MASK).contains(&v)
+            } else {
+                v.abs_diff(0) <= TOP_DIGIT_BOUND
+            };
+            if !valid {
                 return Err(DecodeError::Invalid {
                     field: "accumulator digit",
                     value: v as u64,
@@ -779,6 +789,34 @@ mod tests {
         assert!(matches!(
             ExactMoments::decode(&mut short),
             Err(DecodeError::Truncated { .. })
+        ));
+    }
+
+    #[test]
+    fn a_top_digit_no_sum_can_reach_is_refused() {
+        // Sums far beyond f64::MAX (10⁶ values of ±f64::MAX) read back.
+        let mut big = ExactSum::new();
+        let mut negative = ExactSum::new();
+        for _ in 0..1_000_000 {
+            big.add(f64::MAX);
+            negative.add(-f64::MAX);
+        }
+        for sum in [&big, &negative] {
+            let mut bytes = Vec::new();
+            sum.encode(&mut bytes);
+            assert_eq!(ExactSum::decode(&mut bytes.as_slice()).as_ref(), Ok(sum));
+        }
+        // A crafted top digit of i64::MIN would overflow on negation when read.
+        let mut bytes = Vec::new();
+        ExactSum::new().encode(&mut bytes);
+        let top = bytes.len() - 8;
+        bytes[top..].copy_from_slice(&i64::MIN.to_le_bytes());
+        assert!(matches!(
+            ExactSum::decode(&mut bytes.as_slice()),
+            Err(DecodeError::Invalid {
+                field: "accumulator digit",
+                ..
+            })
         ));
     }
 }

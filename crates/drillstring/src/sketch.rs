@@ -26,6 +26,10 @@ use crate::exact::{DecodeError, take, take_u64};
 /// samples (0.34 % at 10⁵ samples, H = 7) for ≤ 57 kB per envelope point.
 pub const DEFAULT_SKETCH_CAPACITY: usize = 2048;
 
+/// The most values a decoded sketch may stand for, 2⁵³: more than any ensemble pushes, and small
+/// enough that level weights and merged counts stay far from `u64` overflow.
+const MAX_COUNT: u64 = 1 << 53;
+
 /// A mergeable quantile sketch of `f32` values (module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct QuantileSketch {
@@ -235,6 +239,22 @@ impl QuantileSketch {
                     .collect(),
             );
         }
+        // Every value of level h stands for 2ʰ pushed ones: the weights sum to the count.
+        let weight = sketch
+            .levels
+            .iter()
+            .enumerate()
+            .try_fold(0u64, |sum, (h, level)| {
+                (level.len() as u64)
+                    .checked_mul(1u64.checked_shl(h as u32)?)
+                    .and_then(|w| sum.checked_add(w))
+            });
+        if sketch.count > MAX_COUNT || weight != Some(sketch.count) {
+            return Err(DecodeError::Invalid {
+                field: "sketch count",
+                value: sketch.count,
+            });
+        }
         Ok(sketch)
     }
 }
@@ -326,5 +346,15 @@ mod tests {
         let mut bad = bytes.clone();
         bad[0] = 3;
         assert!(QuantileSketch::decode(&mut bad.as_slice()).is_err());
+        // A count that its levels' weights do not add up to (here one more) is refused.
+        let mut miscounted = bytes.clone();
+        miscounted[8..16].copy_from_slice(&1001u64.to_le_bytes());
+        assert!(matches!(
+            QuantileSketch::decode(&mut miscounted.as_slice()),
+            Err(DecodeError::Invalid {
+                field: "sketch count",
+                value: 1001
+            })
+        ));
     }
 }
