@@ -741,7 +741,7 @@ pub fn sweep(
     let pool = Pool::new(threads)?;
     let (names, rows): (&[&str], _) = match samples {
         Some(n) => {
-            let total = (n * points.len() as u64) as f64;
+            let total = n as f64 * points.len() as f64;
             let progress = Progress::new(py, progress, total, "samples", "stochastic sweep")?;
             let rows = stochastic_points(py, &points, &pool, &progress, n as f64);
             progress.close(py)?;
