@@ -222,6 +222,14 @@ fn bad_input_exits_2_naming_the_problem() {
         e.contains("51 samples") && e.contains("at least 100"),
         "{e}"
     );
+    // A count beyond i64 used to wrap to a negative one in the message.
+    for count in ["100001", "18446744073709551615"] {
+        let e = rejected(&["identify", "--data", mat, "--bootstrap", count]);
+        assert!(
+            e.contains(&format!("--bootstrap {count}")) && e.contains("[0, 100000]"),
+            "{e}"
+        );
+    }
 
     let flat = csv(&dir, "flat.csv", |k| {
         format!("{},80,82,2.1,550\n", k as f64 * 1e-3)

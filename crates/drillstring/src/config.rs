@@ -501,6 +501,23 @@ pub struct Resources {
     pub memory_limit: f64,
 }
 
+impl Resources {
+    /// Limits with `memory_limit` bytes (> 0, read from `resources.memory_limit`), which may
+    /// be at most 1 PiB: the guard it sets must keep every buffer a run reserves far below what
+    /// an allocation can address.
+    pub(crate) fn new(memory_limit: f64) -> Result<Resources, ConfigError> {
+        if memory_limit <= MAX_MEMORY_LIMIT {
+            Ok(Resources { memory_limit })
+        } else {
+            Err(ConfigError::Range {
+                key: "resources.memory_limit".into(),
+                value: format_value(memory_limit, "B"),
+                range: format!("(0, {MAX_MEMORY_LIMIT} B] (1 PiB)"),
+            })
+        }
+    }
+}
+
 impl Default for Case {
     fn default() -> Self {
         match Case::from_toml("") {
@@ -510,7 +527,20 @@ impl Default for Case {
     }
 }
 
+/// Finite elements of the mesh of `sections` (saturating: the memory check refuses a mesh
+/// whose count would overflow long before it is built).
+fn total_elements(sections: &[Section]) -> usize {
+    sections
+        .iter()
+        .fold(0, |sum, s| sum.saturating_add(s.elements))
+}
+
 impl Case {
+    /// Finite elements of the mesh, summed over the sections.
+    pub fn elements(&self) -> usize {
+        total_elements(&self.sections)
+    }
+
     /// Reads a case from TOML text merged over the default case.
     pub fn from_toml(text: &str) -> Result<Case, ConfigError> {
         let table = Self::merged_table(text)?;
@@ -601,8 +631,7 @@ fn join_key(parent: &str, field: &str) -> String {
     }
 }
 
-/// The largest `resources.memory_limit`, 1 PiB: the guard it sets must keep every buffer a run
-/// reserves far below what an allocation can address.
+/// The largest `resources.memory_limit`, 1 PiB ([`Resources::new`]).
 const MAX_MEMORY_LIMIT: f64 = 1_125_899_906_842_624.0;
 
 /// Reads one quantity; `default_unit` applies to plain numbers.
@@ -829,9 +858,9 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
         axial_modes: count("model.axial_modes", raw.model.axial_modes, 0)?,
         geometric_stiffness: raw.model.geometric_stiffness,
     };
-    let nodes: usize = 1 + sections.iter().map(|s| s.elements).sum::<usize>();
-    // Flexible modes available: torsional n−1 (top fixed), axial n−1 (one rigid mode).
-    let available = nodes - 1;
+    // Flexible modes available: torsional n−1 (top fixed), axial n−1 (one rigid mode) of the
+    // n = elements + 1 nodes.
+    let available = total_elements(&sections);
     for (key, wanted) in [
         ("model.torsional_modes", model.torsional_modes),
         ("model.axial_modes", model.axial_modes),
@@ -1084,7 +1113,8 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
             key: "stochastic.dt".to_string(),
             value: format_value(dt, "s"),
             range: format!(
-                "must give at most 2^33 steps over stochastic.duration = {sto_duration} s                  (the normals a sample's noise stream holds; this is {steps:.3e} steps)"
+                "must give at most 2^33 steps over stochastic.duration = {sto_duration} s \
+                 (the normals a sample's noise stream holds; this is {steps:.3e} steps)"
             ),
         });
     }
@@ -1148,19 +1178,11 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
         });
     }
 
-    let memory_limit = pos(
+    let resources = Resources::new(pos(
         "resources.memory_limit",
         &raw.resources.memory_limit,
         D::Memory,
-    )?;
-    if memory_limit > MAX_MEMORY_LIMIT {
-        return Err(ConfigError::Range {
-            key: "resources.memory_limit".into(),
-            value: format_value(memory_limit, "B"),
-            range: format!("(0, {MAX_MEMORY_LIMIT} B] (1 PiB)"),
-        });
-    }
-    let resources = Resources { memory_limit };
+    )?)?;
 
     let top_drive = top_drive_settings(&raw.top_drive)?;
 

@@ -60,7 +60,7 @@ pub fn frequency_convergence(case: &Case, mode: usize) -> Result<Vec<MeshLevel>,
             (frequency_hz - p.frequency_hz).abs() / frequency_hz
         });
         levels.push(MeshLevel {
-            elements: c.sections.iter().map(|s| s.elements).sum(),
+            elements: c.elements(),
             frequency_hz,
             relative_change,
         });

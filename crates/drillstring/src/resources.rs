@@ -6,6 +6,7 @@
 //! outputs, kept Monte Carlo traces); they are upper bounds within a small factor.
 
 use crate::config::{Case, ModelKind};
+use crate::ensemble::SampleResult;
 
 /// A run that would need more memory than the case allows.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -79,7 +80,7 @@ pub fn check_model(case: &Case) -> Result<(), MemoryError> {
         || {
             format!(
                 "the finite-element model of {} elements ({} DOFs, dense matrices)",
-                case.sections.iter().map(|s| s.elements).sum::<usize>(),
+                case.elements(),
                 dofs(case)
             )
         },
@@ -116,12 +117,16 @@ pub fn check_simulation(case: &Case) -> Result<(), MemoryError> {
     )
 }
 
-/// Kept traces of a Monte Carlo ensemble of `samples` samples (four f32 signals per output
-/// time) and the envelopes and spectra reduced from them.
+/// What one kept sample costs besides its trace floats: the [`SampleResult`] itself and the
+/// allocator's bookkeeping of its four signal buffers (counted as 32 B each).
+const SAMPLE_OVERHEAD_BYTES: f64 = (std::mem::size_of::<SampleResult>() + 4 * 32) as f64;
+
+/// Kept samples of a Monte Carlo ensemble of `samples` samples (four f32 signals per output
+/// time, and each sample's record) and the envelopes and spectra reduced from them.
 pub fn ensemble_bytes(case: &Case, samples: u64) -> f64 {
     let st = &case.stochastic;
     let outputs = st.duration / st.output_interval + 2.0;
-    samples as f64 * outputs * 4.0 * 4.0 * 1.5 + outputs * 16.0 * 8.0
+    samples as f64 * (outputs * 4.0 * 4.0 * 1.5 + SAMPLE_OVERHEAD_BYTES) + outputs * 16.0 * 8.0
 }
 
 /// Checks an ensemble of `samples` samples of `case` against the limit.
@@ -153,6 +158,12 @@ mod tests {
             e.to_string().contains("resources.memory_limit = 4.0 GiB"),
             "{e}"
         );
+        // Element counts that overflow a sum saturate and are refused, not wrapped.
+        let section = "[[string.section]]\nlength = 1000\nouter_diameter = 0.1\ninner_diameter = 0.05\nyoungs_modulus = 2.1e11\ndensity = 7850\npoisson_ratio = 0.29\nelements = 9223372036854775807\n";
+        let huge = Case::from_toml(&section.repeat(3)).unwrap();
+        assert_eq!(huge.elements(), usize::MAX);
+        let e = check_model(&huge).unwrap_err().to_string();
+        assert!(e.contains(&format!("{} elements", usize::MAX)), "{e}");
         let fine = Case::from_toml("[simulation]\noutput_interval = \"1e-6 s\"").unwrap();
         assert!(check_simulation(&fine).is_err());
         let tiny = Case::from_toml("[simulation]\noutput_interval = \"1e-30 s\"").unwrap();
@@ -161,6 +172,18 @@ mod tests {
         assert!(check_model(&default).is_ok() && check_simulation(&default).is_ok());
         assert!(check_ensemble(&default, 1000).is_ok());
         assert!(check_ensemble(&default, 1_000_000).is_err());
+        // A sample kept at a single output time still costs its record: 10⁸ of them are far
+        // above 4 GiB although their trace floats alone (≈ 4.8 GB) are near it.
+        let one_output = Case::from_toml(
+            "[stochastic]\nduration = \"0.01 s\"\noutput_interval = \"0.01 s\"\ndt = \"0.01 s\"",
+        )
+        .unwrap();
+        let per_sample = ensemble_bytes(&one_output, 2) - ensemble_bytes(&one_output, 1);
+        assert!(
+            per_sample >= std::mem::size_of::<SampleResult>() as f64 + 3.0 * 4.0 * 4.0,
+            "{per_sample}"
+        );
+        assert!(check_ensemble(&one_output, 60_000_000).is_err());
         // The limit is the user's to raise: 10⁷ outputs need ≈ 4.5 GiB.
         let short = "[simulation]\nduration = 10\nwindow = 5\noutput_interval = \"1e-6 s\"\n";
         assert!(check_simulation(&Case::from_toml(short).unwrap()).is_err());

@@ -19,7 +19,7 @@ use drillstring::identify::{
 };
 use drillstring::rig::calibrate::{calibrate, with_parameters};
 use drillstring::rig::{
-    ProcessSelection, RigCase, RigSignals, law_from_name, parse_window, summarize,
+    MAX_BOOTSTRAP, ProcessSelection, RigCase, RigSignals, law_from_name, parse_window, summarize,
 };
 use drillstring::units::Dimension;
 use serde_json::{Value, json};
@@ -114,11 +114,17 @@ fn read_case(args: &IdentifyArgs) -> Result<RigCase> {
         set(&mut table, "identify", "fit_interval", s(f.clone()));
     }
     if let Some(b) = args.bootstrap {
+        let count = i64::try_from(b)
+            .ok()
+            .filter(|b| *b <= MAX_BOOTSTRAP)
+            .ok_or_else(|| {
+                BadInput(format!("--bootstrap {b}: must lie in [0, {MAX_BOOTSTRAP}]"))
+            })?;
         set(
             &mut table,
             "identify",
             "bootstrap",
-            toml::Value::Integer(b as i64),
+            toml::Value::Integer(count),
         );
     }
     RigCase::from_table(table).map_err(in_file)

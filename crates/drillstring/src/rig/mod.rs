@@ -16,8 +16,10 @@ pub use one_dof::OneDofRig;
 pub use two_dof::{TwoDofLaw, TwoDofRig};
 
 use crate::bit_rock::Rig1Dof;
-use crate::config::{ConfigError, name_error};
+use crate::config::{ConfigError, Resources, name_error};
 use crate::integrate::{IntegrationError, SolverStats, Span, Tolerances, integrate};
+use crate::resources::format_bytes;
+use crate::rng::NORMALS_PER_STREAM;
 use crate::stats;
 use crate::units::{Dimension, convert, parse_quantity};
 use serde::Deserialize;
@@ -262,6 +264,8 @@ pub struct RigCase {
     pub identify: IdentifySettings,
     /// Stochastic-ensemble settings.
     pub stochastic: StochasticRigSettings,
+    /// What a run may use.
+    pub resources: Resources,
 }
 
 impl Default for RigCase {
@@ -291,6 +295,13 @@ struct RawRigCase {
     calibration: RawCalibration,
     identify: RawIdentify,
     stochastic: RawStochastic,
+    resources: RawResources,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawResources {
+    memory_limit: RawQuantity,
 }
 
 #[derive(Debug, Deserialize)]
@@ -752,7 +763,7 @@ fn resolve(raw: RawRigCase) -> Result<RigCase, ConfigError> {
         processes: ProcessSelection::from_name("identify.process", &i.process)?,
         min_bit_speed,
         fit_interval,
-        bootstrap: integer("identify.bootstrap", i.bootstrap, 0)? as usize,
+        bootstrap: bootstrap_count(i.bootstrap)?,
         seed: integer("identify.seed", i.seed, 0)?,
     };
     let st = raw.stochastic;
@@ -761,6 +772,12 @@ fn resolve(raw: RawRigCase) -> Result<RigCase, ConfigError> {
         seed: integer("stochastic.seed", st.seed, 0)?,
         dt: positive("stochastic.dt", &st.dt, D::Time)?,
     };
+    let resources = Resources::new(positive(
+        "resources.memory_limit",
+        &raw.resources.memory_limit,
+        D::Memory,
+    )?)?;
+    check_run_size(&simulation, data.window, &stochastic, &resources)?;
     Ok(RigCase {
         model,
         structure,
@@ -772,7 +789,85 @@ fn resolve(raw: RawRigCase) -> Result<RigCase, ConfigError> {
         calibration,
         identify,
         stochastic,
+        resources,
     })
+}
+
+/// The most parametric-bootstrap records `identify.bootstrap` may ask for: each is a full
+/// maximum-likelihood refit, and a bootstrap-t interval is settled by a few thousand.
+pub const MAX_BOOTSTRAP: i64 = 100_000;
+
+fn bootstrap_count(value: i64) -> Result<usize, ConfigError> {
+    if (0..=MAX_BOOTSTRAP).contains(&value) {
+        Ok(value as usize)
+    } else {
+        Err(ConfigError::Range {
+            key: "identify.bootstrap".into(),
+            value: value.to_string(),
+            range: format!("must be an integer in [0, {MAX_BOOTSTRAP}]"),
+        })
+    }
+}
+
+/// Bytes a rig run holds per output time: its six signals, their low-passed copies and the
+/// compared window cut from them (f64 each).
+const RIG_BYTES_PER_OUTPUT: f64 = 16.0 * 8.0;
+
+/// Bytes a stochastic rig sample keeps per output time of the window: its TOB spectrum's
+/// frequencies and powers, one bin per two outputs.
+const RIG_SAMPLE_BYTES_PER_OUTPUT: f64 = 8.0;
+
+/// Refuses a case whose runs over `settle` + the window would not fit: more outputs than
+/// `resources.memory_limit` holds (each running calibration start or stochastic sample holds
+/// one run), an ensemble whose kept spectra exceed it, or a stochastic sample needing more
+/// normals than its noise stream has.
+fn check_run_size(
+    sim: &RigSimulation,
+    window: (f64, f64),
+    stochastic: &StochasticRigSettings,
+    resources: &Resources,
+) -> Result<(), ConfigError> {
+    let span = sim.settle + (window.1 - window.0);
+    let outputs = span / sim.output_interval + 2.0;
+    let limit = resources.memory_limit;
+    if outputs * RIG_BYTES_PER_OUTPUT > limit {
+        return Err(ConfigError::Range {
+            key: "simulation.output_interval".into(),
+            value: format!("{:e} s", sim.output_interval),
+            range: format!(
+                "gives {outputs:.3e} outputs over settle + window = {span} s, about {} per \
+                 run, above resources.memory_limit = {}: raise the interval or the limit",
+                format_bytes(outputs * RIG_BYTES_PER_OUTPUT),
+                format_bytes(limit)
+            ),
+        });
+    }
+    let window_outputs = (window.1 - window.0) / sim.output_interval + 2.0;
+    let kept = stochastic.samples as f64 * (window_outputs * RIG_SAMPLE_BYTES_PER_OUTPUT + 256.0);
+    if kept > limit {
+        return Err(ConfigError::Range {
+            key: "stochastic.samples".into(),
+            value: stochastic.samples.to_string(),
+            range: format!(
+                "keeps about {} of spectra, above resources.memory_limit = {}: use fewer \
+                 samples or raise the limit",
+                format_bytes(kept),
+                format_bytes(limit)
+            ),
+        });
+    }
+    let steps = span / stochastic.dt;
+    if steps > NORMALS_PER_STREAM as f64 {
+        return Err(ConfigError::Range {
+            key: "stochastic.dt".into(),
+            value: format!("{:e} s", stochastic.dt),
+            range: format!(
+                "must give at most 2^33 steps over settle + window = {span} s (the normals a \
+                 sample's noise stream holds; this is {steps:.3e} steps)"
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// Measured or simulated rig signals on one time grid, SI units.
@@ -1167,5 +1262,43 @@ mod tests {
         let c = RigCase::from_toml("[rig]\ntop_speed = \"measured\"").unwrap();
         assert!(c.resolve_top_speed(None).is_err());
         assert_eq!(c.resolve_top_speed(Some(8.7)).unwrap().top_speed, 8.7);
+    }
+
+    #[test]
+    fn runs_too_big_to_hold_or_to_draw_noise_for_are_refused() {
+        let err = |t: &str| RigCase::from_toml(t).unwrap_err().to_string();
+        // 14 s at 1 ps: 1.4·10¹³ outputs, about 1.6 PiB, would have grown until memory ran out.
+        let fine = err("[simulation]\noutput_interval = \"1e-12 s\"");
+        assert!(
+            fine.contains("simulation.output_interval") && fine.contains("1.400e13 outputs"),
+            "{fine}"
+        );
+        // 14 s at 1 µs is 1.4·10⁷ outputs, about 1.7 GiB: it fits the default limit, not 1 GiB
+        // (two samples, whose spectra are small beside it).
+        let micro = "[simulation]\noutput_interval = \"1e-6 s\"\n[stochastic]\nsamples = 2\n";
+        assert!(RigCase::from_toml(micro).is_ok());
+        let small = format!("{micro}[resources]\nmemory_limit = \"1 GiB\"");
+        assert!(err(&small).contains("resources.memory_limit = 1.0 GiB"));
+        // 14 s at 1 ns is 1.4·10¹⁰ RK4 steps, above the 2³³ normals of a sample's stream.
+        let noise = err("[stochastic]\ndt = \"1e-9 s\"");
+        assert!(
+            noise.contains("stochastic.dt") && noise.contains("1.400e10 steps"),
+            "{noise}"
+        );
+        // The window counts (`--window` sets it in the case): 10 s settle + 10⁴ s at 1 µs.
+        let long = "[data]\nwindow = \"0:10000\"\n[stochastic]\ndt = \"1e-6 s\"\nsamples = 2";
+        assert!(err(long).contains("2^33"), "{}", err(long));
+        assert!(err("[resources]\nmemory_limit = \"1e30 B\"").contains("resources.memory_limit"));
+        // 10⁸ samples keep 4-s spectra of 2001 bins each: about 3 TiB.
+        assert!(err("[stochastic]\nsamples = 100000000").contains("stochastic.samples"));
+        assert!(RigCase::from_toml("[stochastic]\nsamples = 10000").is_ok());
+        for b in [-1, MAX_BOOTSTRAP + 1] {
+            let e = err(&format!("[identify]\nbootstrap = {b}"));
+            assert!(
+                e.contains("identify.bootstrap") && e.contains("[0, 100000]"),
+                "{e}"
+            );
+        }
+        assert!(RigCase::from_toml("").unwrap().resources.memory_limit == 4.0 * 1024f64.powi(3));
     }
 }
