@@ -817,6 +817,10 @@ const RIG_BYTES_PER_OUTPUT: f64 = 16.0 * 8.0;
 /// frequencies and powers, one bin per two outputs.
 const RIG_SAMPLE_BYTES_PER_OUTPUT: f64 = 8.0;
 
+/// Bytes a stochastic rig sample keeps besides its spectrum: the window's summary and the two
+/// spectrum buffers' headers, rounded up.
+const RIG_SAMPLE_SUMMARY_BYTES: f64 = 256.0;
+
 /// Refuses a case whose runs over `settle` + the window would not fit: more outputs than
 /// `resources.memory_limit` holds (each running calibration start or stochastic sample holds
 /// one run), an ensemble whose kept spectra exceed it, or a stochastic sample needing more
@@ -843,7 +847,8 @@ fn check_run_size(
         });
     }
     let window_outputs = (window.1 - window.0) / sim.output_interval + 2.0;
-    let kept = stochastic.samples as f64 * (window_outputs * RIG_SAMPLE_BYTES_PER_OUTPUT + 256.0);
+    let kept = stochastic.samples as f64
+        * (window_outputs * RIG_SAMPLE_BYTES_PER_OUTPUT + RIG_SAMPLE_SUMMARY_BYTES);
     if kept > limit {
         return Err(ConfigError::Range {
             key: "stochastic.samples".into(),
