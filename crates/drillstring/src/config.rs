@@ -527,6 +527,24 @@ impl Default for Case {
     }
 }
 
+/// Refuses a `stochastic.dt` of `dt` seconds that takes more steps over `span` seconds (named
+/// `over`) than a sample's noise stream holds normals ([`crate::rng::NORMALS_PER_STREAM`]):
+/// such a run would panic when the stream runs out, hours in.
+pub(crate) fn check_noise_steps(dt: f64, span: f64, over: &str) -> Result<(), ConfigError> {
+    let steps = span / dt;
+    if steps > crate::rng::NORMALS_PER_STREAM as f64 {
+        return Err(ConfigError::Range {
+            key: "stochastic.dt".to_string(),
+            value: format_value(dt, "s"),
+            range: format!(
+                "must give at most 2^33 steps over {over} = {span} s (the normals a sample's \
+                 noise stream holds; this is {steps:.3e} steps)"
+            ),
+        });
+    }
+    Ok(())
+}
+
 /// Finite elements of the mesh of `sections` (saturating: the memory check refuses a mesh
 /// whose count would overflow long before it is built).
 fn total_elements(sections: &[Section]) -> usize {
@@ -1107,17 +1125,7 @@ fn resolve(raw: RawCase) -> Result<Case, ConfigError> {
             ),
         });
     }
-    let steps = sto_duration / dt;
-    if steps > crate::rng::NORMALS_PER_STREAM as f64 {
-        return Err(ConfigError::Range {
-            key: "stochastic.dt".to_string(),
-            value: format_value(dt, "s"),
-            range: format!(
-                "must give at most 2^33 steps over stochastic.duration = {sto_duration} s \
-                 (the normals a sample's noise stream holds; this is {steps:.3e} steps)"
-            ),
-        });
-    }
+    check_noise_steps(dt, sto_duration, "stochastic.duration")?;
     // The SDE takes whole steps: a duration or output interval that is not a whole number of
     // steps would silently change the run's length or sampling.
     for (key, value) in [

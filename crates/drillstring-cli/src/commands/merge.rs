@@ -231,7 +231,8 @@ fn merge_mc(args: &MergeArgs, shards: &[Shard], missing: Missing) -> Result<()> 
                     match &mut sketch {
                         Some(total) if !total.matches(&part_sketch) => {
                             return Err(BadInput(format!(
-                                "{}: its envelope sketch does not match the first shard's                                  (capacity, output times or spectra differ)",
+                                "{}: its envelope sketch does not match the first shard's \
+                                 (capacity, output times or spectra differ)",
                                 s.dir.display()
                             ))
                             .into());

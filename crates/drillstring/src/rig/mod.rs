@@ -16,10 +16,9 @@ pub use one_dof::OneDofRig;
 pub use two_dof::{TwoDofLaw, TwoDofRig};
 
 use crate::bit_rock::Rig1Dof;
-use crate::config::{ConfigError, Resources, name_error};
+use crate::config::{ConfigError, Resources, check_noise_steps, name_error};
 use crate::integrate::{IntegrationError, SolverStats, Span, Tolerances, integrate};
 use crate::resources::format_bytes;
-use crate::rng::NORMALS_PER_STREAM;
 use crate::stats;
 use crate::units::{Dimension, convert, parse_quantity};
 use serde::Deserialize;
@@ -861,18 +860,7 @@ fn check_run_size(
             ),
         });
     }
-    let steps = span / stochastic.dt;
-    if steps > NORMALS_PER_STREAM as f64 {
-        return Err(ConfigError::Range {
-            key: "stochastic.dt".into(),
-            value: format!("{:e} s", stochastic.dt),
-            range: format!(
-                "must give at most 2^33 steps over settle + window = {span} s (the normals a \
-                 sample's noise stream holds; this is {steps:.3e} steps)"
-            ),
-        });
-    }
-    Ok(())
+    check_noise_steps(stochastic.dt, span, "settle + window")
 }
 
 /// Measured or simulated rig signals on one time grid, SI units.
