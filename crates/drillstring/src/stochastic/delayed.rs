@@ -25,7 +25,8 @@
 //! with memory, one sample at a time, with the drift read through the history in the same way.
 
 use super::exponential::{
-    ExponentialCoefficients, MotorHold, cutting_factor, dot, motor_excess, project,
+    ExponentialCoefficients, HeldLoad, HeldState, MotorHold, cutting_factor, dot, motor_excess,
+    project,
 };
 use super::{
     ExplicitScheme, LaneObservation, Lockstep, MAX_BIT_SPEED, StepFailure, StochasticDrillString,
@@ -76,7 +77,7 @@ where
     dt: f64,
     time: f64,
     /// The model state ξ, one vector of lanes per entry.
-    xi: Vec<V>,
+    xi: HeldState<V>,
     /// The process H.
     h: V,
     /// Bit motion at `time`, per lane.
@@ -89,8 +90,6 @@ where
     histories: [BitHistory; W],
     /// Lanes still running.
     alive: [bool; W],
-    /// The free response's forcing over the current step, per state entry (scratch).
-    forcing: Vec<f64>,
     top: TopReadout,
 }
 
@@ -113,7 +112,7 @@ where
     ) -> DelayedLanes<'a, W, V, L, P> {
         let model = sys.model;
         let coefficients = ExponentialCoefficients::new(model, sys.process, dt);
-        let position_gain = coefficients.hold.response(&model.bit_axial_position);
+        let position_gain = coefficients.step.load_response(&model.bit_axial_position);
         let motor_gain = coefficients.motor.as_ref().map_or([0.0; 4], |m| {
             [
                 m.g[0],
@@ -122,7 +121,7 @@ where
                 m.hold.dot(&model.bit_axial_position),
             ]
         });
-        let xi: Vec<V> = start[..sys.states()].iter().map(|&v| V::splat(v)).collect();
+        let xi = HeldState::new(&start[..sys.states()]);
         let motion = model.bit_motion(start);
         let position = dot(&model.bit_axial_position, start);
         let lanes = process_value.0;
@@ -145,7 +144,6 @@ where
             load,
             histories: std::array::from_fn(|_| history.clone()),
             alive: [true; W],
-            forcing: vec![0.0; model.len()],
             top: TopReadout::new(model),
         }
     }
@@ -186,20 +184,24 @@ where
         let cutting = cutting_factor(sys, self.h).to_lanes();
 
         // Free response (no bit load) with the exact top-boundary forcing.
-        c.free.forcing_at(t0, &mut self.forcing);
-        c.free.advance(&mut self.xi, &self.forcing);
+        match c.motor {
+            Some(_) => self.xi.advance::<true, W>(&c.step, t0),
+            None => self.xi.advance::<false, W>(&c.step, t0),
+        }
+        let xi = self.xi.free();
         let free = [
-            c.reads[0].project(&self.xi).to_lanes().0,
-            c.reads[1].project(&self.xi).to_lanes().0,
-            c.reads[2].project(&self.xi).to_lanes().0,
-            project(&model.bit_axial_position, &self.xi).to_lanes().0,
+            c.reads[0].project(xi).to_lanes().0,
+            c.reads[1].project(xi).to_lanes().0,
+            c.reads[2].project(xi).to_lanes().0,
+            project(&model.bit_axial_position, xi).to_lanes().0,
         ];
         let gain = [c.g[0], c.g[1], c.g[2], self.position_gain];
         // The end-of-step motor demand without the held terms, per lane (a `match`, not a
         // closure, which may stay out of line without the kernel's target features).
+        #[allow(clippy::manual_map)]
         let demand_free = match c.motor.as_ref() {
             Some(m) => Some(
-                (m.row.project(&self.xi) + V::splat(m.constant + m.slope * (t0 + dt)))
+                (m.row.project(xi) + V::splat(m.constant + m.slope * (t0 + dt)))
                     .to_lanes()
                     .0,
             ),
@@ -264,12 +266,11 @@ where
             force[l] = load.axial_force;
             torque[l] = load.torque;
         }
-        let (force, torque) = (V::from_lanes(Lanes(force)), V::from_lanes(Lanes(torque)));
-        c.hold.apply(&mut self.xi, force, torque);
-        if let Some(m) = &c.motor {
-            m.hold
-                .add_scaled(&mut self.xi, V::from_lanes(Lanes(excess)));
-        }
+        self.xi.hold(HeldLoad {
+            force: V::from_lanes(Lanes(force)),
+            torque: V::from_lanes(Lanes(torque)),
+            excess: V::from_lanes(Lanes(excess)),
+        });
         self.time = t0 + dt;
         failures
     }
@@ -285,13 +286,14 @@ where
     }
 
     #[inline(always)]
-    fn observe_top(&self) -> TopObservation<W> {
+    fn observe_top(&mut self) -> TopObservation<W> {
         let lanes = |f: fn(&BitLoad) -> f64| V::from_lanes(Lanes(self.load.each_ref().map(f)));
         let load = BitLoad {
             axial_force: lanes(|l| l.axial_force),
             torque: lanes(|l| l.torque),
         };
-        self.top.lanes(self.time, &self.xi, &load)
+        let xi = self.xi.current(&self.coefficients.step);
+        self.top.lanes(self.time, xi, &load)
     }
 }
 
@@ -622,7 +624,7 @@ impl<L: BitRockLaw + ?Sized, P: Process + ?Sized> Lockstep<1> for DelayedExplici
         }
     }
 
-    fn observe_top(&self) -> TopObservation<1> {
+    fn observe_top(&mut self) -> TopObservation<1> {
         let x = &self.x[..self.sys.states()];
         self.top.one(self.time, x, &self.load)
     }

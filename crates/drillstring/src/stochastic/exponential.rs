@@ -32,42 +32,282 @@ use crate::process::{LaneProcess, Process, transition_factors};
 use crate::reduced::{Block, ReducedModel};
 use nalgebra::DMatrix;
 
-/// The exact free response of the reduced model over a step Δ from t₀: every block's
-/// ξ ← Φ ξ + (constant + slope·t₀), the response to the affine top-boundary forcing, with the
-/// blocks split by size so that each kind is one loop without branches (the blocks are
+/// The exact transition of the state over a step Δ from t₀, one pass over the state: each
+/// entry first takes the loads held over the previous step (ξᵢ −= f h_f + t h_t, then += e h_m
+/// for a motor excess), then each block its free response ξ ← Φ ξ + (constant + slope·t₀) with
+/// the affine top-boundary forcing. Between steps the state is kept before its hold
+/// ([`HeldState`]), so the hold of one step and the free response of the next read and write
+/// the state once. Entry by entry the operations are those of two separate passes, so the
+/// numbers are too. The blocks are split by size so that each kind is one loop (the blocks are
 /// independent, so their order does not change a bit).
 #[derive(Debug, Clone)]
-pub(super) struct FreeResponse {
-    /// The 2×2 blocks: first state entry and Φ(Δ) = exp(AΔ), row-major.
-    pairs: Vec<(usize, [[f64; 2]; 2])>,
-    /// The 1×1 blocks: state entry and Φ(Δ).
-    singles: Vec<(usize, f64)>,
-    /// Response of each state entry to the forcing over a step from t₀: `constant + slope·t₀`.
-    constant: Vec<f64>,
-    /// See `constant`.
-    slope: Vec<f64>,
+pub(super) struct Transition {
+    /// The 2×2 blocks.
+    pairs: Vec<HeldBlock<2>>,
+    /// The 1×1 blocks.
+    singles: Vec<HeldBlock<1>>,
+    /// How each state entry takes the held loads, by index.
+    entries: Vec<EntryHold>,
 }
 
-impl FreeResponse {
-    /// The forcing term of every state entry over a step from `t0`, into `forcing`.
+/// One block of the state over a step.
+#[derive(Debug, Clone, PartialEq)]
+struct HeldBlock<const N: usize> {
+    /// The block's first state entry.
+    first: usize,
+    /// Φ(Δ) = exp(AΔ), row-major.
+    phi: [[f64; N]; N],
+    /// Each entry's response to the forcing over a step from t₀: `constant + slope·t₀`, as
+    /// (constant, slope).
+    forcing: [(f64, f64); N],
+    /// How each entry takes the loads held over the previous step.
+    hold: [EntryHold; N],
+}
+
+/// How one state entry takes the loads held over a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct EntryHold {
+    /// The bit load's term.
+    load: LoadForm,
+    /// The response to a unit motor excess (applied as +e), where it is not zero.
+    motor: Option<f64>,
+}
+
+/// The bit load's term of one entry, ξᵢ −= f h_f + t h_t with its zero products left out: an
+/// entry of an axial mode takes no torque, of a torsional mode no force ([`SparseVector`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum LoadForm {
+    /// Neither.
+    None,
+    /// h_f only.
+    Force(f64),
+    /// h_t only.
+    Torque(f64),
+    /// (h_f, h_t).
+    Both(f64, f64),
+}
+
+/// The loads held over the last step, which the state has yet to take.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct HeldLoad<V> {
+    /// Bit force f.
+    pub(super) force: V,
+    /// Bit torque t.
+    pub(super) torque: V,
+    /// Motor excess e (zero without a torque limit).
+    pub(super) excess: V,
+}
+
+impl EntryHold {
+    /// Which terms the entry takes, as a sort key.
+    fn kind(&self) -> (u8, bool) {
+        let load = match self.load {
+            LoadForm::None => 0,
+            LoadForm::Force(_) => 1,
+            LoadForm::Torque(_) => 2,
+            LoadForm::Both(..) => 3,
+        };
+        (load, self.motor.is_some())
+    }
+
+    /// `x` after the held loads `held` when `HELD` (else `x`); the motor's term only when
+    /// `LIMITED`.
     #[inline(always)]
-    pub(super) fn forcing_at(&self, t0: f64, forcing: &mut [f64]) {
-        for ((f, &c), &s) in forcing.iter_mut().zip(&self.constant).zip(&self.slope) {
-            *f = c + s * t0;
+    fn apply<const HELD: bool, const LIMITED: bool, const W: usize, V: Vector<W>>(
+        &self,
+        x: V,
+        held: &HeldLoad<V>,
+    ) -> V {
+        if !HELD {
+            return x;
+        }
+        let x = match self.load {
+            LoadForm::None => x,
+            LoadForm::Force(f) => x - held.force * f,
+            LoadForm::Torque(t) => x - held.torque * t,
+            LoadForm::Both(f, t) => x - (held.force * f + held.torque * t),
+        };
+        match (LIMITED, self.motor) {
+            (true, Some(m)) => x + held.excess * m,
+            _ => x,
+        }
+    }
+}
+
+impl Transition {
+    /// The transition of the `blocks` of [`exact_blocks`], whose entries take the bit load
+    /// through `force` and `torque` and a motor excess through `motor`, each with its zeros
+    /// left out.
+    fn new(blocks: &[ExactBlock], force: &[f64], torque: &[f64], motor: &[f64]) -> Transition {
+        let entries: Vec<EntryHold> = (0..force.len())
+            .map(|i| EntryHold {
+                load: match (force[i] != 0.0, torque[i] != 0.0) {
+                    (false, false) => LoadForm::None,
+                    (true, false) => LoadForm::Force(force[i]),
+                    (false, true) => LoadForm::Torque(torque[i]),
+                    (true, true) => LoadForm::Both(force[i], torque[i]),
+                },
+                motor: (motor[i] != 0.0).then_some(motor[i]),
+            })
+            .collect();
+        let mut transition = Transition {
+            pairs: Vec::new(),
+            singles: Vec::new(),
+            entries,
+        };
+        for b in blocks {
+            let k = b.first;
+            let forcing = |i: usize| (b.constant[i], b.slope[i]);
+            match b.size {
+                2 => transition.pairs.push(HeldBlock {
+                    first: k,
+                    phi: b.phi,
+                    forcing: [forcing(0), forcing(1)],
+                    hold: [transition.entries[k], transition.entries[k + 1]],
+                }),
+                _ => transition.singles.push(HeldBlock {
+                    first: k,
+                    phi: [[b.phi[0][0]]],
+                    forcing: [forcing(0)],
+                    hold: [transition.entries[k]],
+                }),
+            }
+        }
+        // Blocks that take the loads alike run one after another, so that the branch on how an
+        // entry takes them goes the same way for long runs.
+        transition.pairs.sort_by_key(|b| b.hold.map(|h| h.kind()));
+        transition.singles.sort_by_key(|b| b.hold.map(|h| h.kind()));
+        transition
+    }
+
+    /// One step from `t0` of the state `xi`, kept before the hold of the previous step:
+    /// `held` is taken first when `HELD` (not on a run's first step), its motor excess when
+    /// `LIMITED`; `xi` is left before the hold of this step.
+    #[inline(always)]
+    fn advance<const HELD: bool, const LIMITED: bool, const W: usize, V: Vector<W>>(
+        &self,
+        xi: &mut [V],
+        t0: f64,
+        held: &HeldLoad<V>,
+    ) {
+        for b in &self.pairs {
+            let k = b.first;
+            let (x0, x1) = (
+                b.hold[0].apply::<HELD, LIMITED, W, V>(xi[k], held),
+                b.hold[1].apply::<HELD, LIMITED, W, V>(xi[k + 1], held),
+            );
+            let (phi, f) = (&b.phi, &b.forcing);
+            xi[k] = x0 * phi[0][0] + x1 * phi[0][1] + (f[0].0 + f[0].1 * t0);
+            xi[k + 1] = x0 * phi[1][0] + x1 * phi[1][1] + (f[1].0 + f[1].1 * t0);
+        }
+        for b in &self.singles {
+            let k = b.first;
+            let f = b.forcing[0];
+            xi[k] = b.hold[0].apply::<HELD, LIMITED, W, V>(xi[k], held) * b.phi[0][0]
+                + (f.0 + f.1 * t0);
         }
     }
 
-    /// ξ ← Φ ξ + forcing, with `forcing` from [`FreeResponse::forcing_at`].
-    #[inline(always)]
-    pub(super) fn advance<const W: usize, V: Vector<W>>(&self, xi: &mut [V], forcing: &[f64]) {
-        for (k, phi) in &self.pairs {
-            let k = *k;
-            let (x0, x1) = (xi[k], xi[k + 1]);
-            xi[k] = x0 * phi[0][0] + x1 * phi[0][1] + forcing[k];
-            xi[k + 1] = x0 * phi[1][0] + x1 * phi[1][1] + forcing[k + 1];
+    /// (row · h_f, row · h_t): what the state entries read by `row` take from a unit bit force
+    /// and torque held over a step.
+    pub(super) fn load_response(&self, row: &[f64]) -> [f64; 2] {
+        let mut out = [0.0; 2];
+        for (h, r) in self.entries.iter().zip(row) {
+            match h.load {
+                LoadForm::Force(f) => out[0] += r * f,
+                LoadForm::Torque(t) => out[1] += r * t,
+                LoadForm::None | LoadForm::Both(..) => {}
+            }
         }
-        for &(k, phi) in &self.singles {
-            xi[k] = xi[k] * phi + forcing[k];
+        for (h, r) in self.entries.iter().zip(row) {
+            if let LoadForm::Both(f, t) = h.load {
+                out[0] += r * f;
+                out[1] += r * t;
+            }
+        }
+        out
+    }
+
+    /// The state `xi` after the held loads `held`, into `out`.
+    #[inline(always)]
+    fn settle<const W: usize, V: Vector<W>>(&self, xi: &[V], held: &HeldLoad<V>, out: &mut [V]) {
+        for ((o, &x), h) in out.iter_mut().zip(xi).zip(&self.entries) {
+            *o = h.apply::<true, true, W, V>(x, held);
+        }
+    }
+}
+
+/// A model state between steps: ξ before the loads held over the last step, which the next
+/// step's [`Transition::advance`] applies in the same pass as its free response.
+#[derive(Debug, Clone)]
+pub(super) struct HeldState<V> {
+    /// ξ, one vector of lanes per entry, before `held`.
+    xi: Vec<V>,
+    /// The loads of the last step (none before the first).
+    held: Option<HeldLoad<V>>,
+    /// ξ after `held`, when read between steps (scratch).
+    settled: Vec<V>,
+}
+
+impl<V: Copy> HeldState<V> {
+    /// The state ξ = `start` in every lane.
+    pub(super) fn new<const W: usize>(start: &[f64]) -> HeldState<V>
+    where
+        V: Vector<W>,
+    {
+        HeldState {
+            xi: start.iter().map(|&v| V::splat(v)).collect(),
+            held: None,
+            settled: vec![V::splat(0.0); start.len()],
+        }
+    }
+
+    /// Takes the held loads and advances the free response over a step from `t0`; the state
+    /// read by [`Self::free`] is then the end of the step without its own load.
+    #[inline(always)]
+    pub(super) fn advance<const LIMITED: bool, const W: usize>(
+        &mut self,
+        step: &Transition,
+        t0: f64,
+    ) where
+        V: Vector<W>,
+    {
+        match self.held.take() {
+            Some(held) => step.advance::<true, LIMITED, W, V>(&mut self.xi, t0, &held),
+            None => {
+                let zero = V::splat(0.0);
+                let held = HeldLoad {
+                    force: zero,
+                    torque: zero,
+                    excess: zero,
+                };
+                step.advance::<false, LIMITED, W, V>(&mut self.xi, t0, &held);
+            }
+        }
+    }
+
+    /// The free response of the step just advanced.
+    pub(super) fn free(&self) -> &[V] {
+        &self.xi
+    }
+
+    /// Holds `held` over the step just advanced: the state takes it at the start of the next.
+    pub(super) fn hold(&mut self, held: HeldLoad<V>) {
+        self.held = Some(held);
+    }
+
+    /// The state ξ now.
+    #[inline(always)]
+    pub(super) fn current<const W: usize>(&mut self, step: &Transition) -> &[V]
+    where
+        V: Vector<W>,
+    {
+        match &self.held {
+            Some(held) => {
+                step.settle(&self.xi, held, &mut self.settled);
+                &self.settled
+            }
+            None => &self.xi,
         }
     }
 }
@@ -103,92 +343,19 @@ impl SparseVector {
         sum
     }
 
-    /// x += s v lane by lane.
-    #[inline(always)]
-    pub(super) fn add_scaled<const W: usize, V: Vector<W>>(&self, x: &mut [V], s: V) {
-        for &(i, v) in &self.0 {
-            x[i] += s * v;
-        }
-    }
-
     /// row · v.
     pub(super) fn dot(&self, row: &[f64]) -> f64 {
         self.0.iter().map(|&(i, v)| row[i] * v).sum()
     }
 }
 
-/// The response of the state to the bit load (f, t) held over a step, applied as
-/// ξ −= f h_f + t h_t, split by which of the two an entry takes so that the update skips
-/// the zeros (the entries of an axial mode take no torque, of a torsional mode no force, see
-/// [`SparseVector`]) and keeps the bits of the dense update.
-#[derive(Debug, Clone, PartialEq)]
-pub(super) struct LoadHold {
-    /// Entries taking the force only: (index, h_f).
-    force: Vec<(usize, f64)>,
-    /// Entries taking the torque only: (index, h_t).
-    torque: Vec<(usize, f64)>,
-    /// Entries taking both: (index, h_f, h_t).
-    both: Vec<(usize, f64, f64)>,
-}
-
-impl LoadHold {
-    fn new(force: &[f64], torque: &[f64]) -> LoadHold {
-        let mut hold = LoadHold {
-            force: Vec::new(),
-            torque: Vec::new(),
-            both: Vec::new(),
-        };
-        for (i, (&f, &t)) in force.iter().zip(torque).enumerate() {
-            match (f != 0.0, t != 0.0) {
-                (false, false) => {}
-                (true, false) => hold.force.push((i, f)),
-                (false, true) => hold.torque.push((i, t)),
-                (true, true) => hold.both.push((i, f, t)),
-            }
-        }
-        hold
-    }
-
-    /// ξ −= f h_f + t h_t lane by lane.
-    #[inline(always)]
-    pub(super) fn apply<const W: usize, V: Vector<W>>(&self, xi: &mut [V], force: V, torque: V) {
-        for &(i, f) in &self.force {
-            xi[i] -= force * f;
-        }
-        for &(i, t) in &self.torque {
-            xi[i] -= torque * t;
-        }
-        for &(i, f, t) in &self.both {
-            xi[i] -= force * f + torque * t;
-        }
-    }
-
-    /// (row · h_f, row · h_t).
-    pub(super) fn response(&self, row: &[f64]) -> [f64; 2] {
-        let mut out = [0.0; 2];
-        for &(i, f) in &self.force {
-            out[0] += row[i] * f;
-        }
-        for &(i, t) in &self.torque {
-            out[1] += row[i] * t;
-        }
-        for &(i, f, t) in &self.both {
-            out[0] += row[i] * f;
-            out[1] += row[i] * t;
-        }
-        out
-    }
-}
-
 /// The exact transition of the whole model over one step Δ.
 #[derive(Debug, Clone)]
 pub(super) struct ExponentialCoefficients {
-    /// The free response of the state over the step.
-    pub(super) free: FreeResponse,
+    /// The state's transition over the step: the held loads, then the free response.
+    pub(super) step: Transition,
     /// The bit's axial speed, angular speed and angle read off the state.
     pub(super) reads: [SparseVector; 3],
-    /// Response of the state to the bit load held over the step.
-    pub(super) hold: LoadHold,
     /// Sensitivity of the end-of-step bit motion (u̇, w, θ) to the held bit load (f, t).
     pub(super) g: [[f64; 2]; 3],
     /// (e^{−κΔ}, σ·spread) of [`transition_factors`] when the process does not depend on the
@@ -227,7 +394,7 @@ impl ExponentialCoefficients {
         process: &P,
         dt: f64,
     ) -> ExponentialCoefficients {
-        let (free, [hold_force, hold_torque, hold_motor]) = exact_blocks(model, dt);
+        let (blocks, [hold_force, hold_torque, hold_motor]) = exact_blocks(model, dt);
         let rows = [&model.bit_axial_speed, &model.bit_speed, &model.bit_angle]
             .map(|row| without_round_off(row));
         let rows = [&rows[0], &rows[1], &rows[2]];
@@ -256,9 +423,8 @@ impl ExponentialCoefficients {
             }
         });
         ExponentialCoefficients {
-            free,
+            step: Transition::new(&blocks, &hold_force, &hold_torque, &hold_motor),
             reads: rows.map(|row| SparseVector::new(row)),
-            hold: LoadHold::new(&hold_force, &hold_torque),
             g,
             process_transition: {
                 let (slow, fast) = (process.coefficients(0.0), process.coefficients(1.0));
@@ -275,14 +441,9 @@ impl ExponentialCoefficients {
 /// The exact free response of `model` over steps of `dt` seconds, and the response of the
 /// state to a unit bit force, bit torque and motor excess held over the step (as computed,
 /// round-off included).
-fn exact_blocks(model: &ReducedModel, dt: f64) -> (FreeResponse, [Vec<f64>; 3]) {
+fn exact_blocks(model: &ReducedModel, dt: f64) -> (Vec<ExactBlock>, [Vec<f64>; 3]) {
     let n = model.len();
-    let mut free = FreeResponse {
-        pairs: Vec::new(),
-        singles: Vec::new(),
-        constant: vec![0.0; n],
-        slope: vec![0.0; n],
-    };
+    let mut blocks = Vec::new();
     let mut hold_force = vec![0.0; n];
     let mut hold_torque = vec![0.0; n];
     let mut hold_motor = vec![0.0; n];
@@ -338,17 +499,31 @@ fn exact_blocks(model: &ReducedModel, dt: f64) -> (FreeResponse, [Vec<f64>; 3]) 
         hold_force[k..k + size].copy_from_slice(&hf[..size]);
         hold_torque[k..k + size].copy_from_slice(&ht[..size]);
         hold_motor[k..k + size].copy_from_slice(&hm[..size]);
-        for i in 0..size {
-            free.constant[k + i] = g0[i] + ramp[i];
-            free.slope[k + i] = g1[i];
-        }
-        match size {
-            2 => free.pairs.push((k, phi)),
-            _ => free.singles.push((k, phi[0][0])),
-        }
+        blocks.push(ExactBlock {
+            first: k,
+            size,
+            phi,
+            constant: [g0[0] + ramp[0], g0[1] + ramp[1]],
+            slope: g1,
+        });
         k += size;
     }
-    (free, [hold_force, hold_torque, hold_motor])
+    (blocks, [hold_force, hold_torque, hold_motor])
+}
+
+/// One block's exact free response over a step (the entries past `size` are unused).
+#[derive(Debug, Clone, PartialEq)]
+struct ExactBlock {
+    /// The block's first state entry.
+    first: usize,
+    /// 1 or 2.
+    size: usize,
+    /// Φ(Δ), row-major.
+    phi: [[f64; 2]; 2],
+    /// Response of each entry to the forcing over a step from t₀: `constant + slope·t₀`.
+    constant: [f64; 2],
+    /// See `constant`.
+    slope: [f64; 2],
 }
 
 /// Entries of a readout or hold vector at most this fraction of its largest are round-off.
@@ -390,7 +565,7 @@ struct LaneState<const W: usize, V: Vector<W>> {
     /// Time, s (shared: the lanes step together).
     time: f64,
     /// The model state ξ, one vector of lanes per entry.
-    xi: Vec<V>,
+    xi: HeldState<V>,
     /// The process H.
     h: V,
     /// Bit motion.
@@ -399,8 +574,6 @@ struct LaneState<const W: usize, V: Vector<W>> {
     load: BitLoad<V>,
     /// Lanes still running.
     alive: V::Mask,
-    /// The free response's forcing over the current step, per state entry (scratch).
-    forcing: Vec<f64>,
 }
 
 /// W samples under the exponential-implicit scheme.
@@ -435,7 +608,7 @@ where
         process_value: Lanes<W>,
     ) -> ExponentialLanes<'a, W, V, L, P> {
         let coefficients = ExponentialCoefficients::new(sys.model, sys.process, dt);
-        let xi_len = sys.states();
+        let held = HeldState::new(&start[..sys.states()]);
         let xi: Vec<V> = start[..sys.states()].iter().map(|&v| V::splat(v)).collect();
         let process_value = V::from_lanes(process_value);
         let motion = BitMotion {
@@ -453,12 +626,11 @@ where
             dt,
             state: LaneState {
                 time,
-                xi,
+                xi: held,
                 h: process_value,
                 motion,
                 load,
                 alive: V::Mask::splat(true),
-                forcing: vec![0.0; xi_len],
             },
         }
     }
@@ -526,9 +698,10 @@ where
     }
 
     #[inline(always)]
-    fn observe_top(&self) -> TopObservation<W> {
-        let state = &self.state;
-        self.top.lanes(state.time, &state.xi, &state.load)
+    fn observe_top(&mut self) -> TopObservation<W> {
+        let state = &mut self.state;
+        let xi = state.xi.current(&self.coefficients.step);
+        self.top.lanes(state.time, xi, &state.load)
     }
 }
 
@@ -570,19 +743,21 @@ where
         };
         let cutting = cutting_factor(sys, state.h);
 
-        // Free response (no bit load) with the exact top-boundary forcing.
-        c.free.forcing_at(t0, &mut state.forcing);
-        c.free.advance(&mut state.xi, &state.forcing);
+        // The load held over the last step, then the free response (no bit load) with the exact
+        // top-boundary forcing.
+        state.xi.advance::<LIMITED, W>(&c.step, t0);
+        let xi = state.xi.free();
         let free = [
-            c.reads[0].project(&state.xi),
-            c.reads[1].project(&state.xi),
-            c.reads[2].project(&state.xi),
+            c.reads[0].project(xi),
+            c.reads[1].project(xi),
+            c.reads[2].project(xi),
         ];
 
         // The end-of-step demand without the held terms (a `match`, not `Option::map`: a
         // closure may stay out of line, compiled without the kernel's target features).
+        #[allow(clippy::manual_map)]
         let demand_free = match motor {
-            Some(m) => Some(m.row.project(&state.xi) + V::splat(m.constant + m.slope * (t0 + dt))),
+            Some(m) => Some(m.row.project(xi) + V::splat(m.constant + m.slope * (t0 + dt))),
             None => None,
         };
 
@@ -669,13 +844,17 @@ where
             }
         }
 
-        c.hold.apply(&mut state.xi, load.axial_force, load.torque);
-        if let (Some(m), Some(d)) = (motor, demand_free) {
-            // Within the branch the excess is linear in the load, so at the linearized load it
-            // is consistent with s.
-            let (e, _) = motor_excess(m, d, &load);
-            m.hold.add_scaled(&mut state.xi, e);
-        }
+        // Within the branch the excess is linear in the load, so at the linearized load it is
+        // consistent with s.
+        let excess = match (motor, demand_free) {
+            (Some(m), Some(d)) => motor_excess(m, d, &load).0,
+            _ => V::splat(0.0),
+        };
+        state.xi.hold(HeldLoad {
+            force: load.axial_force,
+            torque: load.torque,
+            excess,
+        });
         state.time = t0 + dt;
         state.motion = BitMotion {
             axial_speed: s[0],
@@ -916,5 +1095,125 @@ mod tests {
                 .1
                 .test(0)
         );
+    }
+
+    #[test]
+    fn the_fused_pass_computes_the_hold_and_the_free_response_bit_for_bit() {
+        // Three pairs and two singles whose entries take every form of the held load, with
+        // and without a motor term, in an order the pass sorts differently.
+        let mut seed = 11_u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
+        };
+        let n = 8;
+        let sizes = [2, 1, 2, 2, 1];
+        let mut blocks = Vec::new();
+        let mut first = 0;
+        for size in sizes {
+            blocks.push(ExactBlock {
+                first,
+                size,
+                phi: [[next(), next()], [next(), next()]],
+                constant: [next(), next()],
+                slope: [next(), next()],
+            });
+            first += size;
+        }
+        // Entry i takes the force when bit 0 of `form[i]` is set, the torque when bit 1 is.
+        let form = [1, 1, 2, 3, 0, 2, 2, 1];
+        let force: Vec<f64> = (0..n)
+            .map(|i| if form[i] & 1 != 0 { next() } else { 0.0 })
+            .collect();
+        let torque: Vec<f64> = (0..n)
+            .map(|i| if form[i] & 2 != 0 { next() } else { 0.0 })
+            .collect();
+        let motor: Vec<f64> = (0..n)
+            .map(|i| if i % 3 == 0 { 0.0 } else { next() })
+            .collect();
+        let step = Transition::new(&blocks, &force, &torque, &motor);
+        assert_ne!(
+            step.pairs.iter().map(|b| b.first).collect::<Vec<_>>(),
+            [0, 3, 5],
+            "the test should see the pairs reordered"
+        );
+        let x: Vec<Lanes<2>> = (0..n).map(|_| Lanes([next(), next()])).collect();
+        let held = HeldLoad {
+            force: Lanes([next() * 1e5, next() * 1e5]),
+            torque: Lanes([next() * 1e4, next() * 1e4]),
+            excess: Lanes([next() * 1e3, next() * 1e3]),
+        };
+        let t0 = 3.25;
+        for limited in [false, true] {
+            // The two passes the fused one replaces: ξ −= f h_f + t h_t over the entries that
+            // take each, then += e h_m where h_m is not zero, then ξ ← Φ ξ + forcing.
+            let mut settled = x.clone();
+            for i in 0..n {
+                let y = &mut settled[i];
+                match (force[i] != 0.0, torque[i] != 0.0) {
+                    (true, false) => *y -= held.force * force[i],
+                    (false, true) => *y -= held.torque * torque[i],
+                    (true, true) => *y -= held.force * force[i] + held.torque * torque[i],
+                    (false, false) => {}
+                }
+                if limited && motor[i] != 0.0 {
+                    *y += held.excess * motor[i];
+                }
+            }
+            let mut expected = settled.clone();
+            for b in &blocks {
+                let k = b.first;
+                let forcing = |i: usize| b.constant[i] + b.slope[i] * t0;
+                if b.size == 2 {
+                    let (x0, x1) = (settled[k], settled[k + 1]);
+                    expected[k] = x0 * b.phi[0][0] + x1 * b.phi[0][1] + forcing(0);
+                    expected[k + 1] = x0 * b.phi[1][0] + x1 * b.phi[1][1] + forcing(1);
+                } else {
+                    expected[k] = settled[k] * b.phi[0][0] + forcing(0);
+                }
+            }
+            let mut fused = x.clone();
+            if limited {
+                step.advance::<true, true, 2, Lanes<2>>(&mut fused, t0, &held);
+                let mut read = vec![Lanes::splat(0.0); n];
+                step.settle(&x, &held, &mut read);
+                let bits =
+                    |v: &[Lanes<2>]| v.iter().map(|l| l.0.map(f64::to_bits)).collect::<Vec<_>>();
+                assert_eq!(bits(&read), bits(&settled), "settled state");
+            } else {
+                step.advance::<true, false, 2, Lanes<2>>(&mut fused, t0, &held);
+            }
+            for i in 0..n {
+                assert_eq!(
+                    fused[i].0.map(f64::to_bits),
+                    expected[i].0.map(f64::to_bits),
+                    "entry {i}, limited {limited}"
+                );
+            }
+        }
+        // Before a run's first step nothing is held: the free response alone.
+        let mut first_step = x.clone();
+        step.advance::<false, true, 2, Lanes<2>>(&mut first_step, t0, &held);
+        let free = blocks.iter().flat_map(|b| {
+            let k = b.first;
+            let forcing = |i: usize| b.constant[i] + b.slope[i] * t0;
+            if b.size == 2 {
+                vec![
+                    x[k] * b.phi[0][0] + x[k + 1] * b.phi[0][1] + forcing(0),
+                    x[k] * b.phi[1][0] + x[k + 1] * b.phi[1][1] + forcing(1),
+                ]
+            } else {
+                vec![x[k] * b.phi[0][0] + forcing(0)]
+            }
+        });
+        for (i, (got, want)) in first_step.iter().zip(free).enumerate() {
+            assert_eq!(
+                got.0.map(f64::to_bits),
+                want.0.map(f64::to_bits),
+                "entry {i}"
+            );
+        }
     }
 }

@@ -283,7 +283,7 @@ pub trait Lockstep<const W: usize> {
 
     /// The current top speed and applied top torque of every lane: read at output times only,
     /// as it costs a pass over the state.
-    fn observe_top(&self) -> TopObservation<W>;
+    fn observe_top(&mut self) -> TopObservation<W>;
 }
 
 /// The explicit schemes, which advance the whole state and run one sample at a time.
@@ -356,7 +356,7 @@ impl<L: BitRockLaw + ?Sized, P: Process + ?Sized> Lockstep<1> for ExplicitSample
         }
     }
 
-    fn observe_top(&self) -> TopObservation<1> {
+    fn observe_top(&mut self) -> TopObservation<1> {
         let state = &self.state;
         let x = &state.x[..self.sys.states()];
         self.top.one(state.time, x, &state.load)
