@@ -1061,16 +1061,20 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_angle_free_newton_solve_is_the_full_solve_when_the_angle_column_is_a_unit_vector() {
-        // Entries of the size a Newton matrix I + G ∂F/∂s has on the default case.
-        let mut seed = 7_u64;
-        let mut next = || {
+    /// A reproducible sequence of numbers uniform on [−2, 2) (a 64-bit LCG from `seed`).
+    fn uniforms(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
             seed = seed
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
-        };
+        }
+    }
+
+    #[test]
+    fn the_angle_free_newton_solve_is_the_full_solve_when_the_angle_column_is_a_unit_vector() {
+        // Entries of the size a Newton matrix I + G ∂F/∂s has on the default case.
+        let mut next = uniforms(7);
         for _ in 0..100 {
             let mut a = [[Lanes::<1>::splat(0.0); 3]; 3];
             for row in &mut a {
@@ -1101,13 +1105,7 @@ mod tests {
     fn the_fused_pass_computes_the_hold_and_the_free_response_bit_for_bit() {
         // Three pairs and two singles whose entries take every form of the held load, with
         // and without a motor term, in an order the pass sorts differently.
-        let mut seed = 11_u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
-        };
+        let mut next = uniforms(11);
         let n = 8;
         let sizes = [2, 1, 2, 2, 1];
         let mut blocks = Vec::new();
