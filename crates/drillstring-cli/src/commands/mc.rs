@@ -226,6 +226,25 @@ pub fn run_ensemble(
     assemble(case, key, settings, vec![part], Vec::new())
 }
 
+/// Whether sample i of `a` and sample i of `b` are the same sample: the cases differ at most
+/// in how many samples they run (sample i is a function of the case, the process and i
+/// alone).
+pub fn same_samples(a: &Case, b: &Case) -> bool {
+    let mut b = b.clone();
+    b.stochastic.samples = a.stochastic.samples;
+    *a == b
+}
+
+/// Samples 0..k of `part`, if it holds them all at the case's Δ: what a run of the case's
+/// first k samples returns.
+pub fn first_samples(part: &Part, k: u64) -> Option<&[SampleResult]> {
+    let held = part.samples.get(..usize::try_from(k).ok()?)?;
+    let whole = part.range.start == 0
+        && part.step_choice.is_none()
+        && held.iter().enumerate().all(|(i, s)| s.index == i as u64);
+    whole.then_some(held)
+}
+
 /// Runs samples `range` of one process in chunks, streaming each into the sketch (if any) and
 /// into `sink`, which says whether to keep it in the returned part. A sketched run keeps the
 /// traces of its first [`TRACED_SAMPLES`] completed samples only. Given a `tolerance` on the
@@ -957,6 +976,43 @@ mod tests {
         assert_eq!(a4.len(), index.len());
         assert_eq!(summary["ou"]["a4m_n_rad"], 9.537e6);
         let _ = std::fs::remove_dir_all(&root);
+    }
+
+    /// The first samples of a larger ensemble are the samples of the smaller ensemble of the
+    /// same case, traces and all.
+    #[test]
+    fn an_ensembles_first_samples_are_the_smaller_ensemble_of_the_same_case() {
+        let large = Case::from_toml(
+            "[stochastic]\nsamples = 5\nduration = 8\nwarmup = 20\npresimulation = 1\n",
+        )
+        .expect("case");
+        let mut small = large.clone();
+        small.stochastic.samples = 2;
+        assert!(same_samples(&large, &small));
+        let mut other_wob = small.clone();
+        other_wob.operation.weight_on_bit *= 0.9;
+        assert!(!same_samples(&small, &other_wob));
+        let settings = large.stochastic.ou;
+        let part = run_part(
+            &large,
+            "ou",
+            &settings,
+            0..5,
+            None,
+            None,
+            5,
+            true,
+            &mut |_| Ok(true),
+        )
+        .expect("part");
+        assert!(
+            first_samples(&part, 6).is_none(),
+            "only samples the part holds"
+        );
+        let first = first_samples(&part, 2).expect("the first two samples");
+        let run = run_ensemble(&small, "ou", &settings, true).expect("ensemble");
+        assert!(first.iter().all(|s| !s.trace.bit_speed.is_empty()));
+        assert_eq!(first, run.samples.as_slice());
     }
 
     /// Under RGD the outputs carry the intrinsic specific energy ε(t) = ε_m (h + H(t))² in Pa,

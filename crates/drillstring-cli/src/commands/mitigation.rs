@@ -5,7 +5,8 @@
 //! and the linear onset of stick-slip WOB_crit(Ω) — all from the case, the kind switched by
 //! `top_drive.kind`, each kind with its `[top_drive]` parameters or their defaults.
 
-use crate::commands::{mc, simulate};
+use crate::commands::mc;
+use crate::commands::simulate;
 use crate::figures::mitigation::{
     self as figures, ControllerHopf, ControllerTrace, MitigationFigures, SeverityPoint,
 };
@@ -16,6 +17,7 @@ use crate::table::Table;
 use anyhow::{Context, Result};
 use clap::Args;
 use drillstring::config::{Case, ModelKind};
+use drillstring::ensemble::{SampleResult, ScalarStatistics};
 use drillstring::simulate::Model;
 use drillstring::stability::scan_weight_on_bit;
 use drillstring::study::{SEVERE_STICK_SLIP_PCT, severe_fraction};
@@ -106,7 +108,82 @@ pub struct EnsembleCell {
     pub failed: u64,
     /// Samples run.
     pub samples: u64,
+    /// Where the samples come from: [`RUN_HERE`] or [`SHARED`].
+    pub source: &'static str,
 }
+
+impl EnsembleCell {
+    /// The cell of process `key` from its samples in index order (their scalars only): the
+    /// statistics of `mc`'s summary (Eq 3.44's S_ss over the completed samples) and
+    /// P(S_ss > 50 %). A prescribed top has no speed fluctuation.
+    fn of(
+        key: &str,
+        samples: &[SampleResult],
+        prescribed: bool,
+        source: &'static str,
+    ) -> EnsembleCell {
+        let completed: Vec<&SampleResult> = samples.iter().filter(|s| s.completed()).collect();
+        let over_completed = |f: fn(&SampleResult) -> f64| {
+            ScalarStatistics::new(&completed.iter().map(|s| f(s)).collect::<Vec<f64>>())
+        };
+        EnsembleCell {
+            process: key.to_string(),
+            mean_pct: over_completed(|s| s.stick_slip_severity_pct).mean,
+            p_severe: severe_fraction(samples),
+            top_speed_fluctuation_pct: if prescribed {
+                0.0
+            } else {
+                over_completed(|s| s.top_speed_fluctuation_pct).mean
+            },
+            max_motor_torque_n_m: over_completed(|s| s.max_top_torque).max,
+            failed: (samples.len() - completed.len()) as u64,
+            samples: samples.len() as u64,
+            source,
+        }
+    }
+}
+
+/// An ensemble of the comparison that its caller has already run: the cell of one process of a
+/// stochastic case.
+pub struct KnownCell {
+    /// The case, with the cell's number of samples.
+    pub case: Case,
+    /// The cell, its source [`SHARED`].
+    pub cell: EnsembleCell,
+}
+
+impl KnownCell {
+    /// The cell of process `key` of `case` from the case's first samples, `samples`, in index
+    /// order (see [`mc::first_samples`]).
+    pub fn of(case: &Case, key: &str, samples: &[SampleResult]) -> KnownCell {
+        let mut case = case.clone();
+        case.stochastic.samples = samples.len();
+        let prescribed = case.top_drive.is_prescribed();
+        KnownCell {
+            cell: EnsembleCell::of(key, samples, prescribed, SHARED),
+            case,
+        }
+    }
+}
+
+/// The cell of process `key` of stochastic case `case` that `known` holds: one of the same
+/// samples (see [`mc::same_samples`]) and as many of them.
+pub fn known_cell(known: &[KnownCell], case: &Case, key: &str) -> Option<EnsembleCell> {
+    known
+        .iter()
+        .find(|k| {
+            k.cell.process == key
+                && k.case.stochastic.samples == case.stochastic.samples
+                && mc::same_samples(&k.case, case)
+        })
+        .map(|k| k.cell.clone())
+}
+
+/// [`EnsembleCell::source`] of an ensemble this study ran.
+pub const RUN_HERE: &str = "run here";
+/// [`EnsembleCell::source`] of an ensemble whose samples are the first of the ensembles of
+/// `drillstring run` at the same case (the same samples: nothing recomputed).
+pub const SHARED: &str = "the run's ensembles at this WOB";
 
 /// A kind's linear onset of stick-slip at one speed.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -200,8 +277,13 @@ pub fn parse_kinds(flag: &str, text: &str) -> Result<Vec<String>> {
 }
 
 /// Runs the study and writes it into `out` (if any); returns the summary and the seconds spent
-/// computing (the rest is output).
-pub fn execute(args: &MitigationArgs, out: Option<&OutputDir>) -> Result<(MitigationSummary, f64)> {
+/// computing (the rest is output). An ensemble of a cell that `known` holds is taken from there
+/// instead of run (see [`known_cell`]).
+pub fn execute(
+    args: &MitigationArgs,
+    out: Option<&OutputDir>,
+    known: &[KnownCell],
+) -> Result<(MitigationSummary, f64)> {
     let start = std::time::Instant::now();
     let table = args.case.table()?;
     let kinds = parse_kinds("kinds", &args.kinds)?;
@@ -261,7 +343,7 @@ pub fn execute(args: &MitigationArgs, out: Option<&OutputDir>) -> Result<(Mitiga
     let done: Vec<(ControllerTrace, MitigationRow)> = cells
         .par_iter()
         .map(|&(kind, wob)| {
-            let cell = run_cell(&table, &stochastic, kind, wob);
+            let cell = run_cell(&table, &stochastic, kind, wob, known);
             bar.inc(1);
             cell
         })
@@ -322,13 +404,14 @@ pub fn execute(args: &MitigationArgs, out: Option<&OutputDir>) -> Result<(Mitiga
 }
 
 /// One cell of the comparison: the deterministic run of top-drive `kind` at `wob` kN (its
-/// summary and the trace drawn) and its OU and CP ensembles. Its progress bars are off: the
-/// cells run concurrently under one bar.
+/// summary and the trace drawn) and its OU and CP ensembles, taken from `known` when it holds
+/// them. Its progress bars are off: the cells run concurrently under one bar.
 fn run_cell(
     table: &toml::Table,
     stochastic: &toml::Table,
     kind: &str,
     wob: f64,
+    known: &[KnownCell],
 ) -> Result<(ControllerTrace, MitigationRow)> {
     let case = case_of_kind(table, kind, wob)?;
     let (sim, report) = simulate::run_case(&case, true)?;
@@ -347,21 +430,19 @@ fn run_cell(
         top_speed: shown.iter().map(|o| o.top_speed).collect(),
     };
     let sc = case_of_kind(stochastic, kind, wob)?;
+    let n = sc.stochastic.samples as u64;
+    let prescribed = sc.top_drive.is_prescribed();
     let mut ensembles = Vec::new();
     for (key, settings) in mc::selected_processes(&sc, "both")? {
-        let e = mc::run_ensemble(&sc, key, &settings, true)?;
-        ensembles.push(EnsembleCell {
-            process: key.to_string(),
-            mean_pct: e.summary.stick_slip_severity_pct.mean,
-            p_severe: severe_fraction(&e.samples),
-            top_speed_fluctuation_pct: e
-                .summary
-                .top_speed_fluctuation_pct
-                .as_ref()
-                .map_or(0.0, |f| f.mean),
-            max_motor_torque_n_m: e.summary.top_torque_range_n_m.1,
-            failed: e.summary.failed,
-            samples: e.summary.samples,
+        ensembles.push(match known_cell(known, &sc, key) {
+            Some(cell) => cell,
+            None => {
+                let part =
+                    mc::run_part(&sc, key, &settings, 0..n, None, None, n, true, &mut |_| {
+                        Ok(true)
+                    })?;
+                EnsembleCell::of(key, &part.samples, prescribed, RUN_HERE)
+            }
         });
     }
     let row = MitigationRow {
@@ -482,7 +563,7 @@ pub fn run(args: &MitigationArgs) -> Result<()> {
         .as_deref()
         .map(|dir| OutputDir::prepare(dir, "mitigation", args.force))
         .transpose()?;
-    let (summary, _) = execute(args, out.as_ref())?;
+    let (summary, _) = execute(args, out.as_ref(), &[])?;
     if args.json {
         return print_json(&summary);
     }
@@ -529,6 +610,103 @@ pub fn run(args: &MitigationArgs) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A cell's statistics from its samples' scalars are the numbers of `mc`'s summary of the
+    /// same samples, to the bit: for a prescribed top and for a PI drive, whose top speed
+    /// fluctuates.
+    #[test]
+    fn a_cell_from_its_samples_is_the_ensembles_summary() {
+        for kind in ["constant-speed", "pi"] {
+            let case = Case::from_toml(&format!(
+                "[top_drive]\nkind = \"{kind}\"\n[stochastic]\nsamples = 3\nduration = 8\n\
+                 warmup = 20\npresimulation = 1\n"
+            ))
+            .expect("case");
+            for (key, settings) in mc::selected_processes(&case, "both").expect("processes") {
+                let e = mc::run_ensemble(&case, key, &settings, true).expect("ensemble");
+                let prescribed = case.top_drive.is_prescribed();
+                let cell = EnsembleCell::of(key, &e.samples, prescribed, RUN_HERE);
+                let s = &e.summary;
+                let fluctuation = s.top_speed_fluctuation_pct.as_ref().map_or(0.0, |f| f.mean);
+                assert_eq!(prescribed, kind == "constant-speed");
+                assert!(prescribed || fluctuation > 0.0, "{kind}: {fluctuation}");
+                assert_eq!(cell.process, key);
+                assert_eq!(
+                    cell.mean_pct.to_bits(),
+                    s.stick_slip_severity_pct.mean.to_bits(),
+                    "{kind} {key}"
+                );
+                assert_eq!(cell.p_severe, severe_fraction(&e.samples));
+                assert_eq!(
+                    cell.top_speed_fluctuation_pct.to_bits(),
+                    fluctuation.to_bits(),
+                    "{kind} {key}"
+                );
+                assert_eq!(
+                    cell.max_motor_torque_n_m.to_bits(),
+                    s.top_torque_range_n_m.1.to_bits(),
+                    "{kind} {key}"
+                );
+                assert_eq!((cell.failed, cell.samples), (s.failed, s.samples));
+            }
+        }
+    }
+
+    /// A cell known from the first samples of a larger ensemble is the cell a run of those
+    /// samples gives, its source aside; it answers only for its process, its sample count and
+    /// a case of the same samples.
+    #[test]
+    fn a_known_cell_is_the_cell_of_the_same_samples() {
+        let large = Case::from_toml(
+            "[stochastic]\nsamples = 4\nduration = 8\nwarmup = 20\npresimulation = 1\n",
+        )
+        .expect("case");
+        let settings = large.stochastic.cp;
+        let part = mc::run_part(
+            &large,
+            "cp",
+            &settings,
+            0..4,
+            None,
+            None,
+            4,
+            true,
+            &mut |_| Ok(true),
+        )
+        .expect("part");
+        let first = mc::first_samples(&part, 2).expect("the first two");
+        let known = [KnownCell::of(&large, "cp", first)];
+        let mut small = large.clone();
+        small.stochastic.samples = 2;
+        let cell = known_cell(&known, &small, "cp").expect("known");
+        assert_eq!(cell.source, SHARED);
+        let run = mc::run_part(
+            &small,
+            "cp",
+            &settings,
+            0..2,
+            None,
+            None,
+            2,
+            true,
+            &mut |_| Ok(true),
+        )
+        .expect("part");
+        let here = EnsembleCell::of("cp", &run.samples, true, RUN_HERE);
+        assert_eq!(
+            serde_json::to_value(EnsembleCell {
+                source: RUN_HERE,
+                ..cell
+            })
+            .expect("json"),
+            serde_json::to_value(here).expect("json")
+        );
+        assert!(known_cell(&known, &small, "ou").is_none());
+        assert!(known_cell(&known, &large, "cp").is_none());
+        let mut other_wob = small.clone();
+        other_wob.operation.weight_on_bit *= 0.9;
+        assert!(known_cell(&known, &other_wob, "cp").is_none());
+    }
 
     #[test]
     fn the_default_kinds_are_every_registered_kind() {

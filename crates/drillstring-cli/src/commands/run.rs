@@ -67,6 +67,8 @@ pub const STOCHASTIC_WOB_KN: [f64; 2] = [68.0, 100.0];
 
 /// Samples per ensemble of the top-drive comparison: 16 ensembles (4 kinds × 2 WOB × OU/CP)
 /// at the dissertation's 1000 would triple the study's time; 200 give P(S_ss > 50 %) to ±0.035.
+/// The four constant-speed ones (with the default case's top drive) are the first samples of
+/// the run's ensembles, which therefore run before the comparison.
 const MITIGATION_SAMPLES: u64 = 200;
 /// The top drives whose linear onset the stability map draws over the constant-speed map.
 const MAP_COMPARED_TOP_DRIVES: &str = "pi,soft-torque,z-torque";
@@ -374,46 +376,17 @@ pub fn run(args: &RunArgs) -> Result<()> {
         },
     });
 
-    let mitigation_wob = STOCHASTIC_WOB_KN.map(|w| w.to_string()).join(",");
-    steps.run("top-drive controllers (mitigation)", || {
-        mitigation::execute(
-            &MitigationArgs {
-                case: args.case.clone(),
-                wob: mitigation_wob.clone(),
-                kinds: mitigation::ALL_KINDS.into(),
-                samples: plan.mitigation_samples,
-                duration: plan.stochastic_duration.map(|d| format!("{d}")),
-                rpm: plan.mitigation_rpm.into(),
-                quiet: bars_off,
-                json: false,
-                out: None,
-                force: false,
-            },
-            Some(&out.sub("mitigation", "mitigation")?),
-        )
-        .map(|(_, compute)| ((), compute))
-    })?;
     let duration_flag = plan
         .stochastic_duration
         .map_or(String::new(), |d| format!(" --duration {d}s"));
-    studies.push(StudyRecord {
-        folder: "mitigation".into(),
-        kind: "mitigation".into(),
-        weight_on_bit_kn: None,
-        model: None,
-        command: format!(
-            "drillstring mitigation{config_flag} --wob {mitigation_wob} --samples {}{duration_flag} \
-             --rpm {} --out {}",
-            plan.mitigation_samples,
-            plan.mitigation_rpm,
-            regenerate_dir("mitigation")
-        ),
-    });
-
     let mut sample_loops = Vec::new();
     // The Tucker–Wang ensembles at the case's W̄ob: the RGD study compares its own ensembles
     // with their samples on the same Brownian paths.
     let mut tucker_wang = None;
+    // The top-drive comparison's cells of the ensembles' first samples: when the case's top
+    // drive is constant-speed, its constant-speed cells at these W̄ob are these samples, taken
+    // instead of recomputed.
+    let mut known = Vec::with_capacity(2 * STOCHASTIC_WOB_KN.len());
     for &wob in &STOCHASTIC_WOB_KN {
         let folder = format!("ensembles-{}", kn(wob));
         let c = case_at(&table, wob, |t| {
@@ -434,9 +407,24 @@ pub fn run(args: &RunArgs) -> Result<()> {
             ),
             || {
                 let start = Instant::now();
+                let n = plan.samples;
                 let mut ensembles = Vec::new();
                 for (key, settings) in mc::selected_processes(&c, "both")? {
-                    ensembles.push(mc::run_ensemble(&c, key, &settings, bars_off)?);
+                    let part = mc::run_part(
+                        &c,
+                        key,
+                        &settings,
+                        0..n,
+                        None,
+                        None,
+                        n,
+                        bars_off,
+                        &mut |_| Ok(true),
+                    )?;
+                    if let Some(first) = mc::first_samples(&part, plan.mitigation_samples) {
+                        known.push(mitigation::KnownCell::of(&c, key, first));
+                    }
+                    ensembles.push(mc::assemble(&c, key, &settings, vec![part], Vec::new())?);
                 }
                 let compute = start.elapsed().as_secs_f64();
                 mc::write_outputs(&out.sub(&folder, "mc")?, &ensembles, compute)?;
@@ -455,9 +443,6 @@ pub fn run(args: &RunArgs) -> Result<()> {
         )?;
         sample_loops.extend(loops);
         tucker_wang = tucker_wang.or(severities);
-        let duration_flag = plan
-            .stochastic_duration
-            .map_or(String::new(), |d| format!(" --duration {d}s"));
         studies.push(StudyRecord {
             command: format!(
                 "drillstring mc{config_flag} --wob {} --samples {}{duration_flag} --out {}",
@@ -471,6 +456,40 @@ pub fn run(args: &RunArgs) -> Result<()> {
             model: None,
         });
     }
+
+    let mitigation_wob = STOCHASTIC_WOB_KN.map(|w| w.to_string()).join(",");
+    steps.run("top-drive controllers (mitigation)", || {
+        mitigation::execute(
+            &MitigationArgs {
+                case: args.case.clone(),
+                wob: mitigation_wob.clone(),
+                kinds: mitigation::ALL_KINDS.into(),
+                samples: plan.mitigation_samples,
+                duration: plan.stochastic_duration.map(|d| format!("{d}")),
+                rpm: plan.mitigation_rpm.into(),
+                quiet: bars_off,
+                json: false,
+                out: None,
+                force: false,
+            },
+            Some(&out.sub("mitigation", "mitigation")?),
+            &known,
+        )
+        .map(|(_, compute)| ((), compute))
+    })?;
+    studies.push(StudyRecord {
+        folder: "mitigation".into(),
+        kind: "mitigation".into(),
+        weight_on_bit_kn: None,
+        model: None,
+        command: format!(
+            "drillstring mitigation{config_flag} --wob {mitigation_wob} --samples {}{duration_flag} \
+             --rpm {} --out {}",
+            plan.mitigation_samples,
+            plan.mitigation_rpm,
+            regenerate_dir("mitigation")
+        ),
+    });
 
     let rgd_plan = rgd_study::EnsemblePlan {
         samples: plan.samples.min(rgd_study::ENSEMBLE_SAMPLES),
@@ -777,6 +796,46 @@ mod tests {
         );
     }
 
+    /// The top-drive comparison's constant-speed cells (the case's top drive) are the run's
+    /// ensembles at the same W̄ob (a quick run's comparison has their sample count): their
+    /// means are the ensembles' means, and the report says they were not recomputed. The other
+    /// kinds' ensembles ran in the comparison.
+    fn check_shared_mitigation(out: &Path, html: &str) {
+        let text = std::fs::read_to_string(out.join("mitigation").join("summary.json"))
+            .expect("mitigation");
+        let summary: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+        let rows = summary["rows"].as_array().expect("rows");
+        assert_eq!(rows.len(), 4 * STOCHASTIC_WOB_KN.len());
+        for row in rows {
+            let shared = row["kind"] == "constant-speed";
+            for cell in row["ensembles"].as_array().expect("ensembles") {
+                let source = if shared {
+                    mitigation::SHARED
+                } else {
+                    mitigation::RUN_HERE
+                };
+                assert_eq!(cell["source"], source, "{row}");
+                if !shared {
+                    continue;
+                }
+                let wob = row["wob_kn"].as_f64().expect("WOB");
+                let folder = out.join(format!("ensembles-{}", kn(wob)));
+                let text = std::fs::read_to_string(folder.join("summary.json")).expect("mc");
+                let mc: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+                let key = cell["process"].as_str().expect("process");
+                assert_eq!(cell["samples"], QUICK_SAMPLES);
+                assert_eq!(
+                    cell["mean_pct"], mc[key]["stick_slip_severity_pct"]["mean"],
+                    "{row}"
+                );
+            }
+        }
+        assert!(
+            html.contains("the constant-speed ensembles are the first samples of this run"),
+            "no note on the shared ensembles"
+        );
+    }
+
     #[test]
     fn timestamps_are_utc_calendar_dates() {
         let t = UNIX_EPOCH + Duration::from_secs(951_782_400 + 3_723); // 2000-02-29 01:02:03
@@ -808,6 +867,7 @@ mod tests {
         }
         assert!(html.contains("<svg"), "no embedded figure");
         check_rgd_ensembles(&out, &html);
+        check_shared_mitigation(&out, &html);
         // The RGD map, with the delayed linear onset at each of its speeds.
         let text = std::fs::read_to_string(out.join("rgd-map").join("summary.json")).expect("map");
         let map: serde_json::Value = serde_json::from_str(&text).expect("JSON");

@@ -542,6 +542,38 @@ fn stability_section(l: &Loaded) -> Result<String> {
     Ok(s)
 }
 
+/// Names the kinds whose ensembles in the comparison of folder `f` are the first samples of
+/// the run's ensembles, if any.
+fn shared_ensembles_note(l: &Loaded, f: &str) -> String {
+    let mut kinds: Vec<&str> = l
+        .get(f, "/rows")
+        .and_then(Value::as_array)
+        .into_iter()
+        .flatten()
+        .filter(|r| {
+            r.get("ensembles")
+                .and_then(Value::as_array)
+                .is_some_and(|e| {
+                    e.iter().any(|c| {
+                        c.get("source")
+                            .and_then(Value::as_str)
+                            .is_some_and(|v| v != "run here")
+                    })
+                })
+        })
+        .filter_map(|r| r.get("kind").and_then(Value::as_str))
+        .collect();
+    kinds.dedup();
+    if kinds.is_empty() {
+        return String::new();
+    }
+    format!(
+        " (the {} ensembles are the first samples of this run's ensembles at the same WOB: the \
+         same samples, nothing recomputed)",
+        kinds.join(", ")
+    )
+}
+
 fn mitigation_section(l: &Loaded) -> Result<String> {
     let mut s = String::new();
     for st in l.studies("mitigation") {
@@ -553,10 +585,11 @@ fn mitigation_section(l: &Loaded) -> Result<String> {
              the drill pipe's impedance Z at the stick-slip frequency) and Z-Torque (the \
              set-point corrected by the string torque). S_ss is deterministic and the mean of \
              OU and CP ensembles of {} samples; P(S_ss &gt; {SEVERE:.0} %) is the share of \
-             samples in severe stick-slip. Whether a controller helps at a load is read off \
+             samples in severe stick-slip{}. Whether a controller helps at a load is read off \
              here, not assumed.</p>",
             l.num(f, "/samples")
                 .map_or("—".into(), |n| format!("{n:.0}")),
+            shared_ensembles_note(l, f),
             SEVERE = l.num(f, "/severe_pct").unwrap_or(50.0),
         );
         let kinds = l
