@@ -67,8 +67,8 @@ pub const STOCHASTIC_WOB_KN: [f64; 2] = [68.0, 100.0];
 
 /// Samples per ensemble of the top-drive comparison: 16 ensembles (4 kinds × 2 WOB × OU/CP)
 /// at the dissertation's 1000 would triple the study's time; 200 give P(S_ss > 50 %) to ±0.035.
-/// The four constant-speed ones (with the default case's top drive) are the first samples of
-/// the run's ensembles, which therefore run before the comparison.
+/// The four of the case's own top-drive kind (constant-speed by default) are the first samples
+/// of the run's ensembles, which therefore run before the comparison.
 const MITIGATION_SAMPLES: u64 = 200;
 /// The top drives whose linear onset the stability map draws over the constant-speed map.
 const MAP_COMPARED_TOP_DRIVES: &str = "pi,soft-torque,z-torque";
@@ -383,9 +383,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
     // The Tucker–Wang ensembles at the case's W̄ob: the RGD study compares its own ensembles
     // with their samples on the same Brownian paths.
     let mut tucker_wang = None;
-    // The top-drive comparison's cells of the ensembles' first samples: when the case's top
-    // drive is constant-speed, its constant-speed cells at these W̄ob are these samples, taken
-    // instead of recomputed.
+    // The top-drive comparison's cells of the ensembles' first samples: its cells of the case's
+    // own top-drive kind at these W̄ob are these samples, taken instead of recomputed.
     let mut known = Vec::with_capacity(2 * STOCHASTIC_WOB_KN.len());
     for &wob in &STOCHASTIC_WOB_KN {
         let folder = format!("ensembles-{}", kn(wob));
@@ -796,7 +795,7 @@ mod tests {
         );
     }
 
-    /// The top-drive comparison's constant-speed cells (the case's top drive) are the run's
+    /// The top-drive comparison's constant-speed cells (the default case's top drive) are the run's
     /// ensembles at the same W̄ob (a quick run's comparison has their sample count): their
     /// means are the ensembles' means, and the report says they were not recomputed. The other
     /// kinds' ensembles ran in the comparison.
