@@ -235,12 +235,12 @@ pub fn same_samples(a: &Case, b: &Case) -> bool {
     *a == b
 }
 
-/// Samples 0..k of `part`, if it holds them all at the case's Δ: what a run of the case's
-/// first k samples returns.
-pub fn first_samples(part: &Part, k: u64) -> Option<&[SampleResult]> {
-    let held = part.samples.get(..usize::try_from(k).ok()?)?;
-    let whole = part.range.start == 0
-        && part.step_choice.is_none()
+/// Samples 0..k of `ensemble`, if it holds them all, traced, at the case's Δ: what a run of
+/// the case's first k samples returns.
+pub fn first_samples(ensemble: &Ensemble, k: u64) -> Option<&[SampleResult]> {
+    let held = ensemble.samples.get(..usize::try_from(k).ok()?)?;
+    let whole = ensemble.summary.step_choice.is_none()
+        && !ensemble.sketched
         && held.iter().enumerate().all(|(i, s)| s.index == i as u64);
     whole.then_some(held)
 }
@@ -993,23 +993,12 @@ mod tests {
         other_wob.operation.weight_on_bit *= 0.9;
         assert!(!same_samples(&small, &other_wob));
         let settings = large.stochastic.ou;
-        let part = run_part(
-            &large,
-            "ou",
-            &settings,
-            0..5,
-            None,
-            None,
-            5,
-            true,
-            &mut |_| Ok(true),
-        )
-        .expect("part");
+        let whole = run_ensemble(&large, "ou", &settings, true).expect("ensemble");
         assert!(
-            first_samples(&part, 6).is_none(),
-            "only samples the part holds"
+            first_samples(&whole, 6).is_none(),
+            "only samples the ensemble holds"
         );
-        let first = first_samples(&part, 2).expect("the first two samples");
+        let first = first_samples(&whole, 2).expect("the first two samples");
         let run = run_ensemble(&small, "ou", &settings, true).expect("ensemble");
         assert!(first.iter().all(|s| !s.trace.bit_speed.is_empty()));
         assert_eq!(first, run.samples.as_slice());

@@ -662,19 +662,8 @@ mod tests {
         )
         .expect("case");
         let settings = large.stochastic.cp;
-        let part = mc::run_part(
-            &large,
-            "cp",
-            &settings,
-            0..4,
-            None,
-            None,
-            4,
-            true,
-            &mut |_| Ok(true),
-        )
-        .expect("part");
-        let first = mc::first_samples(&part, 2).expect("the first two");
+        let whole = mc::run_ensemble(&large, "cp", &settings, true).expect("ensemble");
+        let first = mc::first_samples(&whole, 2).expect("the first two");
         let known = [KnownCell::of(&large, "cp", first)];
         let mut small = large.clone();
         small.stochastic.samples = 2;

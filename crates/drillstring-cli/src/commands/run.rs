@@ -406,24 +406,13 @@ pub fn run(args: &RunArgs) -> Result<()> {
             ),
             || {
                 let start = Instant::now();
-                let n = plan.samples;
                 let mut ensembles = Vec::new();
                 for (key, settings) in mc::selected_processes(&c, "both")? {
-                    let part = mc::run_part(
-                        &c,
-                        key,
-                        &settings,
-                        0..n,
-                        None,
-                        None,
-                        n,
-                        bars_off,
-                        &mut |_| Ok(true),
-                    )?;
-                    if let Some(first) = mc::first_samples(&part, plan.mitigation_samples) {
+                    let e = mc::run_ensemble(&c, key, &settings, bars_off)?;
+                    if let Some(first) = mc::first_samples(&e, plan.mitigation_samples) {
                         known.push(mitigation::KnownCell::of(&c, key, first));
                     }
-                    ensembles.push(mc::assemble(&c, key, &settings, vec![part], Vec::new())?);
+                    ensembles.push(e);
                 }
                 let compute = start.elapsed().as_secs_f64();
                 mc::write_outputs(&out.sub(&folder, "mc")?, &ensembles, compute)?;
